@@ -1,0 +1,60 @@
+"""The ``qlap`` console script: one subcommand per module in :mod:`app.commands`.
+
+Each command module has a docstring (its help), ``add_arguments(parser)`` and
+``run(args) -> int``.  Heavy imports belong inside ``run`` so ``qlap --help`` stays fast.
+A command raises :class:`CommandError` for bad input; it is printed as one line naming the
+problem, with exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = ("world", "inspect", "run", "serve", "experiment", "report", "bench")
+
+
+class CommandError(Exception):
+    """Bad input to a command: printed as ``qlap <command>: error: <message>``."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="qlap", description="QLAP: watch a developing agent learn, live."
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"app.commands.{name}")
+        except ModuleNotFoundError as error:
+            if error.name != f"app.commands.{name}":
+                raise
+            continue
+        doc = (module.__doc__ or "").strip()
+        sub = subparsers.add_parser(
+            name,
+            help=doc.splitlines()[0] if doc else None,
+            description=doc,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        module.add_arguments(sub)
+        sub.set_defaults(handler=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except CommandError as error:
+        print(f"qlap {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"qlap {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

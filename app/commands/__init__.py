@@ -1,0 +1,1 @@
+"""Subcommands of the ``qlap`` console script (see :mod:`app.cli`)."""

@@ -1,0 +1,57 @@
+"""The small protocol through which QLAP meets any world (DESIGN.md, "Layout").
+
+QLAP knows nothing of PyBullet.  A world describes its variables with objects that have
+the attributes of :class:`VariableSpec` (duck-typed: ``sim`` has its own class with the same
+fields), hands the agent a reading each step as a mapping ``name -> float`` and takes motor
+commands back as a mapping ``motor name -> float``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Literal, Protocol, runtime_checkable
+
+VariableKind = Literal["motor", "continuous", "nominal"]
+
+MOTOR: VariableKind = "motor"
+CONTINUOUS: VariableKind = "continuous"
+NOMINAL: VariableKind = "nominal"
+
+
+@dataclass(frozen=True)
+class VariableSpec:
+    """One variable a world exposes: its name, kind and range.
+
+    ``low``/``high`` bound the readings (for a nominal variable, the smallest and largest
+    code).  ``values`` lists a nominal variable's codes (``bang``: ``(0.0, 1.0)``).
+    """
+
+    name: str
+    kind: VariableKind
+    low: float
+    high: float
+    values: tuple[float, ...] = ()
+
+
+Reading = Mapping[str, float]
+MotorCommand = Mapping[str, float]
+
+
+@runtime_checkable
+class World(Protocol):
+    """What QLAP needs of a world: variables, a reset and a step.
+
+    ``reset`` and ``step`` return the reading of every *visible* variable, motors included
+    (a motor's reading is the command in force).  ``reveal`` makes hidden variables visible
+    from the next reading on (the transfer condition's second phase).
+    """
+
+    @property
+    def variables(self) -> Sequence[VariableSpec]: ...
+
+    def reset(self, seed: int | None = None) -> Reading: ...
+
+    def step(self, motors: MotorCommand) -> Reading: ...
+
+    def reveal(self, names: Sequence[str]) -> None: ...
