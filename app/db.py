@@ -1,0 +1,350 @@
+"""The SQLite log of runs (DESIGN.md, "Runs"): schema, the writer any process uses, and readers.
+
+One database file, WAL mode, so the API process reads while workers write.  Writers batch:
+:class:`RunLog` buffers metrics rows and landmark/action changes and writes each batch in one
+transaction (:meth:`RunLog.flush`).  Readers open a connection per request
+(:func:`connect` with ``readonly=True``).  The schema is documented in the README (section
+``app``); :data:`SCHEMA` is the single source of it.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import sqlite_utils
+
+STATUSES = ("created", "running", "stopping", "finished", "stopped", "failed", "interrupted")
+ACTIVE_STATUSES = ("created", "running", "stopping")
+
+SCHEMA: dict[str, dict[str, Any]] = {
+    "runs": {
+        "columns": {
+            "id": int, "name": str, "status": str, "config": str, "study_id": int,
+            "condition": str, "created_at": float, "started_at": float, "finished_at": float,
+            "pid": int, "viser_port": int, "step": int, "steps": int, "error": str,
+            "checkpoint": str,
+        },
+        "pk": "id",
+        "not_null": {"status", "config", "created_at"},
+        "defaults": {"status": "created", "step": 0},
+    },
+    "metrics": {
+        "columns": {
+            "run_id": int, "step": int, "wall_time": float, "dbns": int, "plans": int,
+            "actions_open": int, "actions_full": int, "actions_closed": int,
+            "landmarks_total": int, "landmarks": str, "calls": str, "calls_total": str,
+            "exploration_action": str, "plan_stack": str, "steps_per_second": float,
+            "blocks_replaced": int,
+        },
+        "pk": ("run_id", "step"),
+    },
+    "evaluations": {
+        "columns": {
+            "run_id": int, "step": int, "mean_reward": float, "stderr": float,
+            "success_rate": float, "baseline_mean_reward": float, "baseline_stderr": float,
+            "episodes": int,
+        },
+        "pk": ("run_id", "step"),
+    },
+    "landmark_changes": {
+        "columns": {
+            "id": int, "run_id": int, "step": int, "variable": str, "value": float,
+            "change": str,
+        },
+        "pk": "id",
+    },
+    "action_changes": {
+        "columns": {
+            "id": int, "run_id": int, "step": int, "action": str, "status": str,
+            "previous": str,
+        },
+        "pk": "id",
+    },
+    "structures": {
+        "columns": {"run_id": int, "step": int, "structure": str, "updated_at": float},
+        "pk": "run_id",
+    },
+}
+JSON_COLUMNS = {"config", "landmarks", "calls", "calls_total", "plan_stack", "structure"}
+CHILD_TABLES = ("metrics", "evaluations", "landmark_changes", "action_changes", "structures")
+INDEXES = (("landmark_changes", ("run_id", "step")), ("action_changes", ("run_id", "step")))
+
+
+class RunNotFound(LookupError):
+    """No run has this id."""
+
+    def __init__(self, run_id: int):
+        super().__init__(f"run {run_id} not found")
+        self.run_id = run_id
+
+
+def connect(path: str | Path, readonly: bool = False) -> sqlite_utils.Database:
+    """Open the log at ``path`` in WAL mode, creating it and its tables when writable."""
+    path = Path(path)
+    if not readonly:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    conn = sqlite3.connect(str(path), timeout=30.0, check_same_thread=False)
+    conn.execute("PRAGMA busy_timeout = 30000")
+    db = sqlite_utils.Database(conn, execute_plugins=False)
+    if not readonly:
+        db.enable_wal()
+        db.execute("PRAGMA synchronous = NORMAL")
+        ensure_schema(db)
+    return db
+
+
+def ensure_schema(db: sqlite_utils.Database) -> None:
+    """Create any missing table or index of :data:`SCHEMA`."""
+    with db.atomic():
+        for name, spec in SCHEMA.items():
+            db[name].create(
+                spec["columns"], pk=spec["pk"], not_null=spec.get("not_null"),
+                defaults=spec.get("defaults"), if_not_exists=True,
+            )
+        for table, columns in INDEXES:
+            db[table].create_index(columns, if_not_exists=True)
+        db["runs"].create_index(["study_id"], if_not_exists=True)
+
+
+def _dumps(value: Any) -> str | None:
+    return None if value is None else json.dumps(value, separators=(",", ":"))
+
+
+def _decode(row: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: json.loads(v) if k in JSON_COLUMNS and v is not None else v for k, v in row.items()}
+
+
+# --- the writer ---------------------------------------------------------------------------
+
+
+def metrics_row(run_id: int, snapshot: Mapping[str, Any]) -> dict[str, Any]:
+    """One ``metrics`` row from a :meth:`RunLoop.snapshot` (docs/contracts.md)."""
+    actions = snapshot.get("actions") or {}
+    landmarks = snapshot.get("landmarks") or {}
+    calls = snapshot.get("calls") or {}
+    calls_total = snapshot.get("calls_total")
+    if calls_total is None and set(calls) <= {"interval", "total"} and calls:
+        calls, calls_total = calls.get("interval", {}), calls.get("total", {})
+    return {
+        "run_id": run_id,
+        "step": int(snapshot["step"]),
+        "wall_time": time.time(),
+        "dbns": _count(snapshot.get("dbns")),
+        "plans": _count(snapshot.get("plans")),
+        "actions_open": _count(actions.get("open")),
+        "actions_full": _count(actions.get("full")),
+        "actions_closed": _count(actions.get("closed")),
+        "landmarks_total": sum(len(values) for values in landmarks.values()),
+        "landmarks": _dumps(landmarks),
+        "calls": _dumps(calls),
+        "calls_total": _dumps(calls_total or {}),
+        "exploration_action": _text(snapshot.get("exploration_action")),
+        "plan_stack": _dumps([str(item) for item in snapshot.get("plan_stack") or []]),
+        "steps_per_second": snapshot.get("steps_per_second"),
+        "blocks_replaced": snapshot.get("blocks_replaced"),
+    }
+
+
+def _count(value: Any) -> int:
+    if value is None:
+        return 0
+    if isinstance(value, int | float):
+        return int(value)
+    return len(value)
+
+
+def _text(value: Any) -> str | None:
+    return None if value is None else str(value)
+
+
+def evaluation_row(run_id: int, step: int, result: Any) -> dict[str, Any]:
+    """One ``evaluations`` row from an ``EvaluationResult`` (or a mapping with its fields)."""
+    get = result.get if isinstance(result, Mapping) else lambda name: getattr(result, name, None)
+    rewards = get("rewards")
+    episodes = get("episodes")
+    if episodes is None and rewards is not None:
+        episodes = len(rewards)
+    return {
+        "run_id": run_id, "step": int(step), "mean_reward": get("mean_reward"),
+        "stderr": get("stderr"), "success_rate": get("success_rate"),
+        "baseline_mean_reward": get("baseline_mean_reward"),
+        "baseline_stderr": get("baseline_stderr"), "episodes": episodes,
+    }
+
+
+class RunLog:
+    """Writes one process's runs into the log; usable from any process (a worker, an experiment).
+
+    ``log_*`` methods buffer; :meth:`flush` writes the buffer in one transaction.  Run rows
+    (:meth:`create_run`, :meth:`update_run`, :meth:`set_status`) and evaluations are written at
+    once, after flushing what was buffered, so the log never shows a status ahead of its data.
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.db = connect(self.path)
+        self._pending: dict[str, list[dict[str, Any]]] = {
+            "metrics": [], "landmark_changes": [], "action_changes": [], "structures": [],
+        }
+
+    def create_run(
+        self, config: Mapping[str, Any], name: str | None = None, study_id: int | None = None,
+        condition: str | None = None, steps: int | None = None,
+    ) -> int:
+        """Insert a run row (status ``created``) and return its id."""
+        row = {
+            "name": name, "status": "created", "config": _dumps(dict(config)),
+            "study_id": study_id, "condition": condition, "created_at": time.time(),
+            "step": 0, "steps": steps if steps is not None else config.get("steps"),
+        }
+        with self.db.atomic():
+            return int(self.db["runs"].insert(row).last_pk)
+
+    def update_run(self, run_id: int, **fields: Any) -> None:
+        """Set columns of a run row (``pid``, ``viser_port``, ``step``, ``checkpoint`` …)."""
+        self.flush()
+        values = {k: _dumps(v) if k in JSON_COLUMNS else v for k, v in fields.items()}
+        with self.db.atomic():
+            self.db["runs"].update(run_id, values)
+
+    def set_status(self, run_id: int, status: str, error: str | None = None) -> None:
+        """Move a run to ``status``, stamping ``started_at``/``finished_at`` as it goes."""
+        assert status in STATUSES, status
+        fields: dict[str, Any] = {"status": status}
+        if status == "running":
+            fields["started_at"] = time.time()
+        elif status not in ACTIVE_STATUSES:
+            fields["finished_at"] = time.time()
+        if error is not None:
+            fields["error"] = error
+        self.update_run(run_id, **fields)
+
+    def log_metrics(self, run_id: int, snapshot: Mapping[str, Any]) -> None:
+        """Buffer one metrics row made from a run loop's snapshot."""
+        self._pending["metrics"].append(metrics_row(run_id, snapshot))
+
+    def log_landmark_change(
+        self, run_id: int, step: int, variable: str, value: float, change: str = "added"
+    ) -> None:
+        """Buffer a landmark that was ``added`` to (or ``removed`` from) ``variable``."""
+        self._pending["landmark_changes"].append({
+            "run_id": run_id, "step": int(step), "variable": variable, "value": float(value),
+            "change": change,
+        })
+
+    def log_action_change(
+        self, run_id: int, step: int, action: str, status: str, previous: str | None
+    ) -> None:
+        """Buffer an action's move to ``status`` (``open``/``full``/``closed``/``deleted``)."""
+        self._pending["action_changes"].append({
+            "run_id": run_id, "step": int(step), "action": action, "status": status,
+            "previous": previous,
+        })
+
+    def log_structure(self, run_id: int, step: int, structure: Mapping[str, Any]) -> None:
+        """Buffer the agent's learned structure (latest only is kept)."""
+        self._pending["structures"] = [{
+            "run_id": run_id, "step": int(step), "structure": _dumps(dict(structure)),
+            "updated_at": time.time(),
+        }]
+
+    def log_evaluation(self, run_id: int, step: int, result: Any) -> None:
+        """Write an evaluation result at once (after flushing the buffer)."""
+        self.flush()
+        with self.db.atomic():
+            self.db["evaluations"].upsert(evaluation_row(run_id, step, result),
+                                          pk=("run_id", "step"))
+
+    def flush(self) -> None:
+        """Write everything buffered in one transaction."""
+        if not any(self._pending.values()):
+            return
+        with self.db.atomic():
+            for table, rows in self._pending.items():
+                if rows and SCHEMA[table]["pk"] == "id":
+                    self.db[table].insert_all(rows)
+                elif rows:
+                    self.db[table].upsert_all(rows, pk=SCHEMA[table]["pk"])
+        for rows in self._pending.values():
+            rows.clear()
+
+    def close(self) -> None:
+        """Flush and close the connection."""
+        self.flush()
+        self.db.close()
+
+
+# --- readers ------------------------------------------------------------------------------
+
+
+def get_run(db: sqlite_utils.Database, run_id: int) -> dict[str, Any]:
+    """The run row, JSON decoded; :class:`RunNotFound` when there is none."""
+    rows = list(db.query("select * from runs where id = ?", [run_id]))
+    if not rows:
+        raise RunNotFound(run_id)
+    return _decode(rows[0])
+
+
+def list_runs(db: sqlite_utils.Database, study_id: int | None = None) -> list[dict[str, Any]]:
+    """Every run (of one study, when given), newest first."""
+    if study_id is None:
+        rows = db.query("select * from runs order by id desc")
+    else:
+        rows = db.query("select * from runs where study_id = ? order by id desc", [study_id])
+    return [_decode(row) for row in rows]
+
+
+def metrics(
+    db: sqlite_utils.Database, run_id: int, since: int = -1, limit: int | None = None
+) -> list[dict[str, Any]]:
+    """Metrics rows of a run with ``step > since``, in step order."""
+    sql = "select * from metrics where run_id = ? and step > ? order by step"
+    params: list[Any] = [run_id, since]
+    if limit is not None:
+        sql += " limit ?"
+        params.append(limit)
+    return [_decode(row) for row in db.query(sql, params)]
+
+
+def rows_of(db: sqlite_utils.Database, table: str, run_id: int, since: int = -1) -> list[dict]:
+    """Rows of a child table (evaluations, landmark/action changes) with ``step > since``."""
+    assert table in CHILD_TABLES, table
+    order = "step, id" if "id" in SCHEMA[table]["columns"] else "step"
+    sql = f"select * from {table} where run_id = ? and step > ? order by {order}"
+    return [_decode(row) for row in db.query(sql, [run_id, since])]
+
+
+def structure(db: sqlite_utils.Database, run_id: int) -> dict[str, Any] | None:
+    """The latest learned structure a run logged, with its step, or ``None``."""
+    rows = list(db.query("select * from structures where run_id = ?", [run_id]))
+    return _decode(rows[0]) if rows else None
+
+
+def delete_run(db: sqlite_utils.Database, run_id: int) -> None:
+    """Remove a run and everything it logged."""
+    get_run(db, run_id)
+    with db.atomic():
+        for table in CHILD_TABLES:
+            db.execute(f"delete from {table} where run_id = ?", [run_id])
+        db.execute("delete from runs where id = ?", [run_id])
+
+
+def mark_interrupted(db: sqlite_utils.Database, is_alive: Callable[[int], bool]) -> list[int]:
+    """Mark runs left active by a process that is gone as ``interrupted``; return their ids."""
+    placeholders = ",".join("?" for _ in ACTIVE_STATUSES)
+    rows = list(db.query(f"select id, pid from runs where status in ({placeholders})",
+                         list(ACTIVE_STATUSES)))
+    dead = [row["id"] for row in rows if row["pid"] is None or not is_alive(row["pid"])]
+    with db.atomic():
+        for run_id in dead:
+            db["runs"].update(run_id, {
+                "status": "interrupted", "finished_at": time.time(),
+                "error": "the process running it was gone when the app started",
+            })
+    return dead
+

@@ -1,0 +1,92 @@
+"""Settings of the application, read from environment variables (DESIGN.md, "Runs").
+
+| variable | default | meaning |
+|---|---|---|
+| ``QLAP_DB`` | ``./data/qlap.db`` | the SQLite log every run writes to |
+| ``QLAP_DATA`` | directory of ``QLAP_DB`` | where checkpoints go (``checkpoints/run-<id>/``) |
+| ``QLAP_MAX_RUNS`` | ``os.cpu_count()`` | most runs going at once (more → HTTP 429) |
+| ``QLAP_LOG_EVERY`` | ``500`` | steps between metrics rows |
+| ``QLAP_VIEW`` | ``1`` | ``0`` runs workers without the viser 3D view |
+| ``QLAP_VIEW_FPS`` | ``30`` | most frames a second the 3D view sends, in wall time |
+| ``QLAP_STOP_TIMEOUT`` | ``10`` | seconds a stopping worker gets before it is terminated |
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+
+class SettingsError(ValueError):
+    """An environment variable holds a value that cannot be used."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything the app and its workers are configured by."""
+
+    db_path: Path = Path("data/qlap.db")
+    """The SQLite log (``QLAP_DB``)."""
+    data_dir: Path = Path("data")
+    """Folder for checkpoints (``QLAP_DATA``)."""
+    max_runs: int = os.cpu_count() or 1
+    """Most runs going at once (``QLAP_MAX_RUNS``)."""
+    log_every: int = 500
+    """Steps between metrics rows (``QLAP_LOG_EVERY``)."""
+    view: bool = True
+    """Whether workers host the viser 3D view (``QLAP_VIEW``)."""
+    view_fps: float = 30.0
+    """Most 3D frames a second, in wall time (``QLAP_VIEW_FPS``)."""
+    stop_timeout: float = 10.0
+    """Seconds a stopping worker gets before it is terminated (``QLAP_STOP_TIMEOUT``)."""
+
+    @property
+    def checkpoint_root(self) -> Path:
+        """Folder under which each run keeps its checkpoints."""
+        return self.data_dir / "checkpoints"
+
+    def with_db(self, path: str | Path) -> Settings:
+        """A copy using the database at ``path`` (checkpoints beside it)."""
+        path = Path(path)
+        return replace(self, db_path=path, data_dir=path.parent)
+
+    @classmethod
+    def from_env(cls, environ: Mapping[str, str] | None = None) -> Settings:
+        """Read the settings from ``environ`` (default ``os.environ``)."""
+        env = os.environ if environ is None else environ
+        db_path = Path(env.get("QLAP_DB", "./data/qlap.db"))
+        return cls(
+            db_path=db_path,
+            data_dir=Path(env.get("QLAP_DATA", str(db_path.parent))),
+            max_runs=_positive_int(env, "QLAP_MAX_RUNS", os.cpu_count() or 1),
+            log_every=_positive_int(env, "QLAP_LOG_EVERY", 500),
+            view=_flag(env, "QLAP_VIEW", True),
+            view_fps=float(_positive_int(env, "QLAP_VIEW_FPS", 30)),
+            stop_timeout=float(_positive_int(env, "QLAP_STOP_TIMEOUT", 10)),
+        )
+
+
+def _positive_int(env: Mapping[str, str], name: str, default: int) -> int:
+    text = env.get(name)
+    if text is None or text == "":
+        return default
+    try:
+        value = int(text)
+    except ValueError:
+        raise SettingsError(f"{name} must be a whole number, not {text!r}") from None
+    if value < 1:
+        raise SettingsError(f"{name} must be at least 1, not {value}")
+    return value
+
+
+def _flag(env: Mapping[str, str], name: str, default: bool) -> bool:
+    text = env.get(name)
+    if text is None or text == "":
+        return default
+    if text.lower() in ("1", "true", "yes", "on"):
+        return True
+    if text.lower() in ("0", "false", "no", "off"):
+        return False
+    raise SettingsError(f"{name} must be 0 or 1, not {text!r}")
