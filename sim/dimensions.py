@@ -1,0 +1,72 @@
+"""The table-top world's fixed dimensions (DESIGN.md, "The world"; paper Section IV-A, Fig. 2).
+
+Units: 1 unit = 1 dm, so gravity is 98 units/s².  One agent step is 0.05 s of simulated time
+(the paper's ≈48 ms timestep), made of physics substeps.  Everything here is a constant of the
+world, not a learning parameter.
+"""
+
+from __future__ import annotations
+
+GRAVITY = 98.0
+"""Downward acceleration, units/s² (9.8 m/s² with 1 unit = 1 dm)."""
+
+STEP_SECONDS = 0.05
+"""Simulated time of one agent step."""
+
+DEFAULT_SUBSTEPS = 12
+"""Physics substeps per agent step (12 × 1/240 s)."""
+
+TABLE_X = (-5.0, 5.0)
+"""The table top's left and right edges."""
+
+TABLE_Y = (0.0, 5.0)
+"""The table top's near and far edges."""
+
+TABLE_HEIGHT = 7.0
+"""Height of the table's surface above the floor."""
+
+TABLE_THICKNESS = 0.5
+
+BLOCK_LENGTH_RANGE = (1.0, 3.0)
+"""A block's length along x is drawn uniformly from this range [paper]."""
+
+BLOCK_DEPTH = 1.0
+BLOCK_HEIGHT = 1.0
+BLOCK_MASS = 1.0
+
+HAND_SIZE = 0.8
+"""Edge of the hand cube.  It rides 0.1 above the table, at the block's height, so it pushes."""
+
+HAND_HEIGHT = TABLE_HEIGHT + BLOCK_HEIGHT / 2
+"""Height of the hand's centre (the block's centre height when it rests on the table)."""
+
+HAND_MAX_SPEED = 5.0
+"""Target speed, units/s, of a motor command of magnitude 1."""
+
+HAND_MAX_FORCE = 1000.0
+"""Force limit of each velocity-controlled joint: far above the block's friction (≈35)."""
+
+REACH_X = (-6.5, 6.5)
+"""Range of the hand's centre in x: past both side edges, so it can push a block off either."""
+
+REACH_Y = (-2.0, 6.0)
+"""Range of the hand's centre in y: past the far edge, so it can push a block off it."""
+
+BANG_HEIGHT = 0.05
+"""``bang`` is true while the block's lowest point is below this height [paper]."""
+
+OUT_OF_REACH_STEPS = 20
+"""Steps a block may stay out of the hand's reach, without touching the floor, before it is
+replaced (a falling block reaches the floor in about 8 steps, so it is never cut short)."""
+
+PLACEMENT_MARGIN = 0.25
+"""A new block is placed at least this far inside the table's edges."""
+
+PLACEMENT_GAP = 0.2
+"""A new block is placed at least this far from the hand."""
+
+FRICTION_TABLE = 0.6
+FRICTION_BLOCK = 0.6
+FRICTION_HAND = 0.2
+"""Bullet multiplies the two bodies' coefficients: block on table 0.36 (a pushed block slides
+about 0.35 units after the hand stops), hand on block 0.12 (the hand slides along a side)."""
