@@ -1,0 +1,385 @@
+"""The paper's experiment: *transfer* vs *non-transfer*, N agents each (QLAP.md §9; the paper's
+Section IV.C; DESIGN.md, "Experiment").
+
+A study is a :class:`StudyConfig`; each of its agents is one :class:`app.runloop.RunLoop` run with
+a seed derived from the study's seed, executed on a local process pool (default) or on Ray.
+Every run writes into the SQLite log as part of the study, checkpoints as it goes, and a study
+run again (same name) picks up each unfinished agent from its last checkpoint.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import multiprocessing
+import os
+import signal
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qlap.params import Params
+
+CONDITIONS = ("transfer", "non-transfer")
+"""The paper's two conditions, in this fixed order (it decides the seed streams)."""
+TASK_VARIABLES = ("bang", "z_f")
+"""Hidden from the transfer condition during its first phase [paper]."""
+BACKENDS = ("process", "ray")
+
+
+class StudyError(ValueError):
+    """A study that cannot be run as asked (bad config, name clash, missing backend)."""
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """What defines a study's numbers; how it is executed (workers, backend) is not part of it."""
+
+    agents: int = 20
+    """Agents per condition [paper: 20]."""
+    steps: int = 150_000
+    """Steps of each phase [paper: 150 000]; the transfer condition runs two phases."""
+    conditions: tuple[str, ...] = CONDITIONS
+    """Which of :data:`CONDITIONS` to run."""
+    evaluate_every: int = 10_000
+    """Steps between evaluations [paper: 10 000]; also the reporting interval of Figs. 4–6."""
+    episodes: int = 100
+    """Episodes per evaluation [paper: 100]."""
+    seed: int = 0
+    """The study's seed; every agent's seed is derived from it (:func:`agent_seed`)."""
+    checkpoint_every: int = 10_000
+    """Steps between agent checkpoints (what an interrupted study resumes from)."""
+    params: Params = field(default_factory=Params)
+    """QLAP's parameters, the same for every agent."""
+
+    def __post_init__(self) -> None:
+        check_config(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        data = dataclasses.asdict(self)
+        data["conditions"] = list(self.conditions)
+        data["params"] = self.params.to_dict()
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> StudyConfig:
+        """Rebuild from :meth:`to_dict`."""
+        values = dict(data)
+        values["conditions"] = tuple(values.get("conditions", CONDITIONS))
+        values["params"] = Params.from_dict(values.get("params", {}))
+        return cls(**values)
+
+    def default_name(self) -> str:
+        """A name that identifies the config's size and seed, e.g. ``study-6x150000-seed0``."""
+        return f"study-{self.agents}x{self.steps}-seed{self.seed}"
+
+
+def check_config(config: StudyConfig) -> None:
+    """Raise :class:`StudyError` naming the first bad field."""
+    unknown = [c for c in config.conditions if c not in CONDITIONS]
+    if unknown or not config.conditions:
+        raise StudyError(f"conditions must be among {', '.join(CONDITIONS)}, not {unknown}")
+    for name in ("agents", "steps", "evaluate_every", "episodes", "checkpoint_every"):
+        if getattr(config, name) < 1:
+            raise StudyError(f"{name} must be at least 1, not {getattr(config, name)}")
+    if config.steps % config.evaluate_every:
+        raise StudyError("steps must be a multiple of evaluate_every")
+
+
+def agent_seed(study_seed: int, condition: str, index: int) -> int:
+    """The seed of agent ``index`` of ``condition``: its own stream of the study's seed sequence."""
+    key = (CONDITIONS.index(condition), index)
+    return int(np.random.SeedSequence(study_seed, spawn_key=key).generate_state(1)[0])
+
+
+def phase_offset(config: StudyConfig, condition: str) -> int:
+    """The step at which a condition's curves start: the transfer condition's second phase."""
+    return config.steps if condition == "transfer" else 0
+
+
+def run_config(config: StudyConfig, condition: str, index: int):
+    """The :class:`app.runloop.RunConfig` of one agent (the paper's Section IV.C)."""
+    from app.runloop import RunConfig
+
+    common = dict(
+        seed=agent_seed(config.seed, condition, index),
+        evaluate_every=config.evaluate_every,
+        evaluation_episodes=config.episodes,
+        checkpoint_every=config.checkpoint_every,
+        params=config.params,
+    )
+    if condition == "non-transfer":
+        return RunConfig(steps=config.steps, hidden=(), **common)
+    return RunConfig(
+        steps=2 * config.steps, hidden=TASK_VARIABLES, reveal_at=config.steps,
+        evaluate_from=config.steps, **common,
+    )
+
+
+@dataclass(frozen=True)
+class AgentTask:
+    """Everything a worker needs to run (or resume) one agent of a study; picklable."""
+
+    db_path: str
+    checkpoint_root: str
+    study_id: int
+    study_name: str
+    condition: str
+    index: int
+    config: StudyConfig
+    log_every: int
+
+    @property
+    def run_name(self) -> str:
+        """The run's name in the log, unique within the study."""
+        return f"{self.study_name}/{self.condition}/{self.index}"
+
+
+def tasks_of(study_id: int, name: str, config: StudyConfig, settings) -> list[AgentTask]:
+    """One task per agent per condition, conditions interleaved so both progress together."""
+    return [
+        AgentTask(str(settings.db_path), str(settings.checkpoint_root), study_id, name,
+                  condition, index, config, settings.log_every)
+        for index in range(config.agents)
+        for condition in config.conditions
+    ]
+
+
+# --- a whole study -------------------------------------------------------------------------
+
+
+def open_study(db_path: str | Path, config: StudyConfig, name: str | None = None):
+    """The study called ``name`` (default :meth:`StudyConfig.default_name`): created when new,
+    found when it exists with the same config (to be resumed); :class:`StudyError` otherwise."""
+    from app import study
+
+    name = name or config.default_name()
+    try:
+        record = study.find_study(db_path, name)
+    except study.StudyNotFound:
+        return study.create_study(db_path, name, config.to_dict())
+    if StudyConfig.from_dict(record.config) != config:
+        raise StudyError(
+            f"study {name!r} exists with another config; resume it with --resume {record.id} "
+            "or choose another --name")
+    if record.status == "running" and record.pid and _alive(record.pid) and record.pid != os.getpid():
+        raise StudyError(f"study {name!r} is already running (pid {record.pid})")
+    return record
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def run_study(
+    record, settings, workers: int, backend: str = "process",
+    on_poll: Callable[[], None] = lambda: None, ray_address: str | None = None,
+) -> list[dict]:
+    """Run (or resume) every agent of the study ``record``; its status follows in the log."""
+    from app import study
+
+    config = StudyConfig.from_dict(record.config)
+    study.set_status(settings.db_path, record.id, "running")
+    try:
+        outcomes = run_tasks(tasks_of(record.id, record.name, config, settings), workers,
+                             backend, on_poll, ray_address)
+    except BaseException as error:
+        interrupted = isinstance(error, KeyboardInterrupt | SystemExit)
+        study.set_status(settings.db_path, record.id, "interrupted" if interrupted else "failed",
+                         error=None if interrupted else f"{type(error).__name__}: {error}")
+        raise
+    done = all(o["status"] == "finished" for o in outcomes)
+    study.set_status(settings.db_path, record.id, "finished" if done else "interrupted")
+    return outcomes
+
+
+# --- execution -----------------------------------------------------------------------------
+
+
+def run_tasks(
+    tasks: Sequence[AgentTask],
+    workers: int,
+    backend: str = "process",
+    on_poll: Callable[[], None] = lambda: None,
+    ray_address: str | None = None,
+) -> list[dict]:
+    """Run the tasks ``workers`` at a time on ``backend``; ``on_poll`` is called about every
+    second (progress bars).  Returns each task's outcome, in order."""
+    if backend == "ray":
+        return _run_on_ray(tasks, workers, on_poll, ray_address)
+    if backend != "process":
+        raise StudyError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
+    return _run_on_processes(tasks, workers, on_poll)
+
+
+def _run_on_processes(
+    tasks: Sequence[AgentTask], workers: int, on_poll: Callable[[], None]
+) -> list[dict]:
+    context = multiprocessing.get_context("spawn")
+    stop = context.Event()
+    pool = concurrent.futures.ProcessPoolExecutor(
+        max_workers=max(1, min(workers, len(tasks))), mp_context=context,
+        initializer=_init_worker, initargs=(stop, os.getpid()),
+    )
+    futures = [pool.submit(run_agent, task) for task in tasks]
+    try:
+        _wait(futures, on_poll)
+    except BaseException:
+        # Ask the running agents to checkpoint and leave; queued ones never start.
+        stop.set()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    return [f.result() for f in futures]
+
+
+def _wait(futures: list, on_poll: Callable[[], None]) -> None:
+    pending = set(futures)
+    while pending:
+        done, pending = concurrent.futures.wait(pending, timeout=1.0)
+        on_poll()
+        for future in done:
+            future.result()
+
+
+def _run_on_ray(
+    tasks: Sequence[AgentTask], workers: int, on_poll: Callable[[], None], address: str | None
+) -> list[dict]:
+    try:
+        import ray
+    except ImportError:
+        raise StudyError("the ray backend needs Ray: pip install 'qlap[ray]'") from None
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(address=address, num_cpus=None if address else workers,
+                 include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(num_cpus=1, max_retries=0)(run_agent)
+    try:
+        refs = [remote.remote(task) for task in tasks]
+        pending = list(refs)
+        while pending:
+            _, pending = ray.wait(pending, num_returns=len(pending), timeout=1.0)
+            on_poll()
+        return ray.get(refs)
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+# --- one agent, inside a worker ----------------------------------------------------------
+
+_STOP = None
+_PARENT: int | None = None
+
+
+def _init_worker(stop, parent_pid: int) -> None:
+    """Pool initializer: the stop event, the parent to watch, and Ctrl-C left to the parent."""
+    global _STOP, _PARENT
+    _STOP, _PARENT = stop, parent_pid
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _should_stop() -> bool:
+    if _STOP is not None and _STOP.is_set():
+        return True
+    return _PARENT is not None and os.getppid() != _PARENT
+
+
+def run_agent(task: AgentTask) -> dict:
+    """Run one agent to its end (resuming from its checkpoint when it has one), logging into
+    the study; returns ``{"run_id", "condition", "index", "status", "step"}``."""
+    from app import db
+    from app.runloop import RunLoop
+
+    log = db.RunLog(task.db_path)
+    try:
+        run_id, status = _find_or_create_run(log, task)
+        if status == "finished":
+            return _outcome(run_id, task, "finished", _run_step(log, run_id))
+        checkpoint_dir = Path(task.checkpoint_root) / f"run-{run_id}"
+        config = run_config(task.config, task.condition, task.index)
+        loop = RunLoop(config, checkpoint_dir=checkpoint_dir, resume=_has_checkpoint(checkpoint_dir))
+        _forget_after(log, run_id, loop.t)
+        log.update_run(run_id, pid=os.getpid(), checkpoint=str(checkpoint_dir))
+        log.set_status(run_id, "running")
+        return _outcome(run_id, task, _drive(loop, log, run_id, task), loop.t)
+    finally:
+        log.close()
+
+
+def _drive(loop, log, run_id: int, task: AgentTask) -> str:
+    """Run the loop, logging metrics and evaluations; the run's final status."""
+    def on_progress(snapshot: dict) -> None:
+        log.log_metrics(run_id, snapshot)
+        log.update_run(run_id, step=int(snapshot["step"]))
+
+    def on_evaluation(step: int, result) -> None:
+        log.log_evaluation(run_id, step, result)
+
+    try:
+        loop.run(should_stop=_should_stop, on_progress=on_progress,
+                 progress_every=task.log_every, on_evaluation=on_evaluation)
+    except Exception as error:
+        log.set_status(run_id, "failed", error=f"{type(error).__name__}: {error}")
+        raise
+    finally:
+        loop.close()
+    finished = loop.t >= run_config(task.config, task.condition, task.index).steps
+    log.update_run(run_id, step=loop.t)
+    log.set_status(run_id, "finished" if finished else "interrupted")
+    return "finished" if finished else "interrupted"
+
+
+def _find_or_create_run(log, task: AgentTask) -> tuple[int, str]:
+    rows = list(log.db.query(
+        "select id, status from runs where study_id = ? and name = ?",
+        [task.study_id, task.run_name]))
+    if rows:
+        return int(rows[0]["id"]), rows[0]["status"]
+    config = run_config(task.config, task.condition, task.index)
+    run_id = log.create_run(_config_dict(config), name=task.run_name, study_id=task.study_id,
+                            condition=task.condition, steps=config.steps)
+    return run_id, "created"
+
+
+def _config_dict(config) -> dict:
+    data = dataclasses.asdict(config)
+    data["params"] = config.params.to_dict()
+    data["hidden"] = list(config.hidden)
+    return data
+
+
+def _has_checkpoint(directory: Path) -> bool:
+    return directory.is_dir() and any(directory.glob("*.json"))
+
+
+def _forget_after(log, run_id: int, step: int) -> None:
+    """Drop what was logged after the checkpoint being resumed from: it will be logged again."""
+    with log.db.atomic():
+        for table in ("metrics", "evaluations", "landmark_changes", "action_changes"):
+            log.db.execute(f"delete from {table} where run_id = ? and step > ?", [run_id, step])
+
+
+def _run_step(log, run_id: int) -> int:
+    return int(next(log.db.query("select step from runs where id = ?", [run_id]))["step"] or 0)
+
+
+def _outcome(run_id: int, task: AgentTask, status: str, step: int) -> dict:
+    return {"run_id": run_id, "condition": task.condition, "index": task.index,
+            "status": status, "step": step}
+
+
+def wall_time_per_agent_step(started: float, agent_steps: int) -> float:
+    """Seconds of wall time per agent step (the README's speed figure)."""
+    return (time.time() - started) / max(agent_steps, 1)

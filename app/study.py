@@ -1,0 +1,245 @@
+"""A study in the SQLite log: the paper's experiment as a named group of runs (QLAP.md §9;
+DESIGN.md, "Experiment").
+
+The ``studies`` table lives in the same database file as the runs (``app/db.py``); each of a
+study's runs carries its ``study_id`` and ``condition``.  This module owns that table: create,
+find, list, and record the study's status and the process that runs it.
+
+| column | meaning |
+|---|---|
+| ``id`` | integer primary key |
+| ``name`` | unique, chosen by the user or derived from the config |
+| ``config`` | the :class:`app.experiment.StudyConfig` as JSON |
+| ``status`` | ``created``, ``running``, ``finished``, ``interrupted``, ``failed`` |
+| ``pid`` | the process running the study while ``running`` |
+| ``error`` | why it failed |
+| ``created``, ``finished`` | ISO timestamps (UTC) |
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import sqlite_utils
+
+from app import db as log
+from qlap.actions import BANG_ACTION, hand_block_actions
+
+STATUSES = ("created", "running", "finished", "interrupted", "failed")
+
+
+class StudyNotFound(LookupError):
+    """No study with that id or name in the log."""
+
+
+@dataclass(frozen=True)
+class StudyRecord:
+    """One row of the ``studies`` table."""
+
+    id: int
+    name: str
+    config: dict
+    status: str
+    pid: int | None
+    error: str | None
+    created: str
+    finished: str | None
+
+    def to_dict(self) -> dict:
+        """JSON-ready."""
+        return dict(self.__dict__)
+
+
+def now() -> str:
+    """The current UTC time as ISO text."""
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+@contextmanager
+def connect(db_path: str | Path) -> Iterator[sqlite_utils.Database]:
+    """A connection to the log (:func:`app.db.connect`) with the ``studies`` table present."""
+    db = log.connect(db_path)
+    try:
+        ensure_table(db)
+        yield db
+    finally:
+        db.close()
+
+
+def ensure_table(db: sqlite_utils.Database) -> None:
+    """Create the ``studies`` table if it is missing."""
+    if "studies" in db.table_names():
+        return
+    db["studies"].create(
+        {
+            "id": int, "name": str, "config": str, "status": str, "pid": int,
+            "error": str, "created": str, "finished": str,
+        },
+        pk="id",
+        not_null={"name", "config", "status", "created"},
+        if_not_exists=True,
+    )
+    db["studies"].create_index(["name"], unique=True, if_not_exists=True)
+
+
+def create_study(db_path: str | Path, name: str, config: dict) -> StudyRecord:
+    """Insert a new study (status ``created``) and return it."""
+    with connect(db_path) as db:
+        row = {"name": name, "config": json.dumps(config, sort_keys=True),
+               "status": "created", "created": now()}
+        study_id = db["studies"].insert(row).last_pk
+        return _record(db["studies"].get(study_id))
+
+
+def find_study(db_path: str | Path, key: int | str) -> StudyRecord:
+    """The study with id ``key`` (an int or digits) or name ``key``; :class:`StudyNotFound` if none."""
+    with connect(db_path) as db:
+        rows = list(db["studies"].rows_where("name = ?", [str(key)]))
+        if not rows and str(key).isdigit():
+            rows = list(db["studies"].rows_where("id = ?", [int(key)]))
+        if not rows:
+            raise StudyNotFound(f"no study {key!r} in {db_path}")
+        return _record(rows[0])
+
+
+def list_studies(db_path: str | Path) -> list[StudyRecord]:
+    """Every study, newest first."""
+    with connect(db_path) as db:
+        return [_record(r) for r in db["studies"].rows_where(order_by="id desc")]
+
+
+def set_status(
+    db_path: str | Path, study_id: int, status: str, error: str | None = None
+) -> StudyRecord:
+    """Record a study's status; ``running`` stores this process's pid, an end status the time."""
+    assert status in STATUSES, status
+    update: dict = {"status": status, "error": error}
+    update["pid"] = os.getpid() if status == "running" else None
+    update["finished"] = now() if status in ("finished", "failed", "interrupted") else None
+    with connect(db_path) as db:
+        db["studies"].update(study_id, update)
+        return _record(db["studies"].get(study_id))
+
+
+def _record(row: dict) -> StudyRecord:
+    return StudyRecord(
+        id=int(row["id"]), name=row["name"], config=json.loads(row["config"]),
+        status=row["status"], pid=row.get("pid"), error=row.get("error"),
+        created=row["created"], finished=row.get("finished"),
+    )
+
+
+# --- a study's curves, read from the log ------------------------------------------------------
+
+SERIES = ("reward", "baseline", "success_rate", "bang_exploration", "bang_subaction",
+          "hand_exploration", "hand_subaction", "dbns")
+"""Per agent and evaluation point: Fig. 3 (``reward``, with the babbling ``baseline``), Fig. 4
+(calls to ``qa(bang, true)`` in the interval), Fig. 5 (calls to the hand-relative-to-block
+actions in the interval), Fig. 6 (``dbns``)."""
+
+
+@dataclass(frozen=True)
+class ConditionData:
+    """One condition of a study: its agents (rows) at each evaluation point (columns).
+
+    ``steps`` are counted from the start of the condition's evaluated phase: the transfer
+    condition's points 150 000 + 10 000·k are reported as 10 000·k (QLAP.md §9).  NaN marks a
+    point an agent has not reached.
+    """
+
+    condition: str
+    offset: int
+    steps: tuple[int, ...]
+    runs: tuple[dict, ...]
+    series: dict[str, np.ndarray]
+
+
+def study_data(db_path: str | Path, record: StudyRecord) -> dict[str, ConditionData]:
+    """Every condition of the study, in the config's order, read from the log."""
+    from app.experiment import StudyConfig, phase_offset
+
+    config = StudyConfig.from_dict(record.config)
+    grid = tuple(config.evaluate_every * k for k in range(1, config.steps // config.evaluate_every + 1))
+    with connect(db_path) as db:
+        return {
+            c: _condition_data(db, record.id, c, phase_offset(config, c), grid)
+            for c in config.conditions
+        }
+
+
+def _condition_data(db, study_id: int, condition: str, offset: int, grid) -> ConditionData:
+    runs = sorted(
+        db.query("select id, name, status, step, config from runs "
+                 "where study_id = ? and condition = ?", [study_id, condition]),
+        key=lambda r: int(r["name"].rsplit("/", 1)[-1]),
+    )
+    rows = [_agent_series(db, run["id"], offset, grid) for run in runs]
+    series = {name: np.array([r[name] for r in rows], dtype=float).reshape(len(rows), len(grid))
+              for name in SERIES}
+    described = tuple(
+        {"id": r["id"], "index": int(r["name"].rsplit("/", 1)[-1]), "name": r["name"],
+         "status": r["status"], "step": r["step"],
+         "seed": json.loads(r["config"]).get("seed")} for r in runs)
+    return ConditionData(condition, offset, grid, described, series)
+
+
+def _agent_series(db, run_id: int, offset: int, grid) -> dict[str, list[float]]:
+    evaluations = {r["step"]: r for r in db.query(
+        "select step, mean_reward, baseline_mean_reward, success_rate from evaluations "
+        "where run_id = ?", [run_id])}
+    boundaries = [offset + s for s in grid]
+    metrics = {r["step"]: r for r in db.query(
+        "select step, dbns, calls_total from metrics where run_id = ? and step in (%s)"
+        % ",".join("?" * (len(boundaries) + 1)), [run_id, offset, *boundaries])}
+    out: dict[str, list[float]] = {name: [] for name in SERIES}
+    previous = _calls(metrics.get(offset)) if offset else _NO_CALLS
+    for boundary in boundaries:
+        evaluation = evaluations.get(boundary, {})
+        out["reward"].append(_number(evaluation.get("mean_reward")))
+        out["baseline"].append(_number(evaluation.get("baseline_mean_reward")))
+        out["success_rate"].append(_number(evaluation.get("success_rate")))
+        row = metrics.get(boundary)
+        now_calls = _calls(row)
+        for name, value in _interval_calls(previous, now_calls).items():
+            out[name].append(value)
+        out["dbns"].append(_number(row["dbns"]) if row else math.nan)
+        previous = now_calls
+    return out
+
+
+_NO_CALLS: dict[str, float] = {
+    "bang_exploration": 0.0, "bang_subaction": 0.0, "hand_exploration": 0.0, "hand_subaction": 0.0,
+}
+
+
+def _calls(row: dict | None) -> dict[str, float] | None:
+    """Cumulative calls at a metrics row: ``qa(bang, true)`` and the hand-block actions."""
+    if row is None:
+        return None
+    totals = json.loads(row["calls_total"] or "{}")
+    bang = totals.get(BANG_ACTION, {})
+    hand = [totals[name] for name in hand_block_actions(totals)]
+    return {
+        "bang_exploration": float(bang.get("exploration", 0)),
+        "bang_subaction": float(bang.get("subaction", 0)),
+        "hand_exploration": float(sum(c.get("exploration", 0) for c in hand)),
+        "hand_subaction": float(sum(c.get("subaction", 0) for c in hand)),
+    }
+
+
+def _interval_calls(before: dict | None, after: dict | None) -> dict[str, float]:
+    if before is None or after is None:
+        return {name: math.nan for name in _NO_CALLS}
+    return {name: after[name] - before[name] for name in _NO_CALLS}
+
+
+def _number(value) -> float:
+    return math.nan if value is None else float(value)
