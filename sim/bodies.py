@@ -123,7 +123,12 @@ def create_block(client: int, length: float, position: Vector3) -> tuple[int, in
         p.GEOM_BOX, halfExtents=_half(block_size(length)), physicsClientId=client
     )
     body = p.createMultiBody(BLOCK_MASS, shape, basePosition=position, physicsClientId=client)
-    p.changeDynamics(body, -1, lateralFriction=FRICTION_BLOCK, physicsClientId=client)
+    # Sleeping stops the solver's slow creep of a resting block (about 1e-6 units a step, with a
+    # slow spin); the hand's contact wakes it.
+    p.changeDynamics(
+        body, -1, lateralFriction=FRICTION_BLOCK,
+        activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING, physicsClientId=client,
+    )
     return body, shape
 
 

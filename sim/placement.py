@@ -26,6 +26,7 @@ from sim.dimensions import (
 from sim.geometry import Vector3, boxes_overlap
 
 MAX_PLACEMENT_TRIES = 1000
+REACH_OVERLAP = 0.1
 
 
 class PlacementError(RuntimeError):
@@ -69,8 +70,12 @@ def random_block(
 
 
 def in_reach(block_low: Vector3, block_high: Vector3) -> bool:
-    """Whether the hand, anywhere in its reach, can touch a block with these bounds."""
+    """Whether the hand, somewhere in its reach, can push a block with these bounds.
+
+    Vertically the two must overlap by more than ``REACH_OVERLAP``: a block resting on top of
+    the hand touches it but cannot be pushed.
+    """
     half = HAND_SIZE / 2
-    reach_low = (REACH_X[0] - half, REACH_Y[0] - half, HAND_HEIGHT - half)
-    reach_high = (REACH_X[1] + half, REACH_Y[1] + half, HAND_HEIGHT + half)
+    reach_low = (REACH_X[0] - half, REACH_Y[0] - half, HAND_HEIGHT - half + REACH_OVERLAP)
+    reach_high = (REACH_X[1] + half, REACH_Y[1] + half, HAND_HEIGHT + half - REACH_OVERLAP)
     return boxes_overlap(block_low, block_high, reach_low, reach_high)

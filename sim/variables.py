@@ -69,7 +69,7 @@ VARIABLES: tuple[Variable, ...] = (
         REACH_Y[0] + _HALF_HAND - _BLOCK_SPAN_Y[1],
         REACH_Y[1] + _HALF_HAND - _BLOCK_SPAN_Y[0],
     ),
-    Variable("z_f", "continuous", -0.1, TABLE_HEIGHT + 2 * BLOCK_HEIGHT),
+    Variable("z_f", "continuous", -0.5, TABLE_HEIGHT + 2 * BLOCK_HEIGHT),
     Variable("bang", "nominal", 0.0, 1.0, (0.0, 1.0)),
     Variable("e_l", "continuous", _BLOCK_SPAN_X[0] + 5.0, _BLOCK_SPAN_X[1] + 5.0),
     Variable("e_r", "continuous", 5.0 - _BLOCK_SPAN_X[1], 5.0 - _BLOCK_SPAN_X[0]),
