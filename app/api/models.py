@@ -1,0 +1,152 @@
+"""Pydantic models of the REST API: what a client may send and what it gets back."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from sim.variables import SENSOR_NAMES
+
+MAX_STEPS = 100_000_000
+
+
+class RunCreate(BaseModel):
+    """A new run's config; every field is optional (QLAP.md §8–9 give the defaults)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str | None = Field(None, max_length=200, description="a label for the run list")
+    seed: int = Field(0, ge=0, le=2**32 - 1, description="seed of the world and the agent")
+    steps: int = Field(150_000, gt=0, le=MAX_STEPS, description="the run's step budget")
+    hidden: list[str] = Field(
+        default_factory=list, description=f"variables hidden from the agent, of {SENSOR_NAMES}"
+    )
+    reveal_at: int | None = Field(None, gt=0, description="step at which hidden ones appear")
+    action_choice: Literal["random", "iac"] = Field("random", description="exploration choice")
+    evaluate_every: int | None = Field(
+        10_000, gt=0, description="steps between evaluations; null for none"
+    )
+    evaluation_episodes: int = Field(100, gt=0, le=10_000, description="episodes per evaluation")
+
+    @field_validator("hidden")
+    @classmethod
+    def _known_variables(cls, hidden: list[str]) -> list[str]:
+        unknown = [name for name in hidden if name not in SENSOR_NAMES]
+        if unknown:
+            raise ValueError(
+                f"unknown variable(s) {', '.join(unknown)}; hideable: {', '.join(SENSOR_NAMES)}"
+            )
+        return list(dict.fromkeys(hidden))
+
+
+class Run(BaseModel):
+    """A run as the log holds it."""
+
+    id: int
+    name: str | None = None
+    status: str
+    config: dict[str, Any]
+    study_id: int | None = None
+    condition: str | None = None
+    created_at: float
+    started_at: float | None = None
+    finished_at: float | None = None
+    pid: int | None = None
+    viser_port: int | None = None
+    viser_url: str | None = Field(None, description="the run's live 3D view, while it runs")
+    step: int = 0
+    steps: int | None = None
+    error: str | None = None
+    checkpoint: str | None = None
+
+
+class Metric(BaseModel):
+    """One row of a run's development, logged every ``log_every`` steps."""
+
+    run_id: int
+    step: int
+    wall_time: float
+    dbns: int
+    plans: int
+    actions_open: int
+    actions_full: int
+    actions_closed: int
+    landmarks_total: int
+    landmarks: dict[str, list[float]]
+    calls: dict[str, dict[str, int]]
+    calls_total: dict[str, dict[str, int]]
+    exploration_action: str | None = None
+    plan_stack: list[str] = []
+    steps_per_second: float | None = None
+    blocks_replaced: int | None = None
+
+
+class Evaluation(BaseModel):
+    """One evaluation of a frozen copy of the agent (QLAP.md §9)."""
+
+    run_id: int
+    step: int
+    mean_reward: float | None = None
+    stderr: float | None = None
+    success_rate: float | None = None
+    baseline_mean_reward: float | None = None
+    baseline_stderr: float | None = None
+    episodes: int | None = None
+
+
+class LandmarkChange(BaseModel):
+    """A landmark added to (or removed from) a variable's quantity space (QLAP.md §5)."""
+
+    id: int
+    run_id: int
+    step: int
+    variable: str
+    value: float
+    change: str
+
+
+class ActionChange(BaseModel):
+    """An action's move between open, full, closed and deleted (QLAP.md §6)."""
+
+    id: int
+    run_id: int
+    step: int
+    action: str
+    status: str
+    previous: str | None = None
+
+
+class Landmarks(BaseModel):
+    """The landmarks a run has learned, by variable, and how they came."""
+
+    step: int | None = None
+    landmarks: dict[str, list[float]]
+    changes: list[LandmarkChange]
+
+
+class Actions(BaseModel):
+    """The actions a run has learned (status, success rate, plans) and their status changes."""
+
+    step: int | None = None
+    actions: list[dict[str, Any]]
+    changes: list[ActionChange]
+
+
+class Dbns(BaseModel):
+    """The DBNs a run holds now."""
+
+    step: int | None = None
+    dbns: list[dict[str, Any]]
+
+
+class Variables(BaseModel):
+    """The world's variables that a run may hide."""
+
+    hideable: list[str]
+
+
+class ErrorBody(BaseModel):
+    """Every error's body: a message naming what was wrong."""
+
+    detail: Any

@@ -1,0 +1,76 @@
+"""``/api/runs``: start, list, show, stop and delete runs (DESIGN.md, "HTTP API")."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+import sqlite_utils
+from fastapi import APIRouter, Depends, Response, status
+
+from app import db as runlog
+from app.api.deps import get_db, get_manager
+from app.api.models import Run, RunCreate, Variables
+from app.db import ACTIVE_STATUSES
+from app.manager import RunManager
+from app.runloop import RunConfig
+from sim.variables import SENSOR_NAMES
+
+router = APIRouter(prefix="/api", tags=["runs"])
+Database = Annotated[sqlite_utils.Database, Depends(get_db)]
+Manager = Annotated[RunManager, Depends(get_manager)]
+
+
+def run_model(row: dict[str, Any]) -> Run:
+    """A run row as the API shows it, with the 3D view's URL while it runs."""
+    url = None
+    if row.get("viser_port") and row["status"] in ACTIVE_STATUSES:
+        url = f"http://127.0.0.1:{row['viser_port']}"
+    return Run(**row, viser_url=url)
+
+
+def run_config(body: RunCreate) -> RunConfig:
+    """The run loop's config for a validated request."""
+    return RunConfig(
+        seed=body.seed, steps=body.steps, hidden=tuple(body.hidden), reveal_at=body.reveal_at,
+        action_choice=body.action_choice, evaluate_every=body.evaluate_every,
+        evaluation_episodes=body.evaluation_episodes,
+    )
+
+
+@router.post("/runs", status_code=status.HTTP_201_CREATED, response_model=Run)
+def create_run(body: RunCreate, manager: Manager, database: Database) -> Run:
+    """Start a run; 429 when the concurrent-run limit is reached."""
+    run_id = manager.start(run_config(body), name=body.name)
+    return run_model(runlog.get_run(database, run_id))
+
+
+@router.get("/runs", response_model=list[Run])
+def list_runs(database: Database, study_id: int | None = None) -> list[Run]:
+    """Every run, newest first (optionally those of one study)."""
+    return [run_model(row) for row in runlog.list_runs(database, study_id)]
+
+
+@router.get("/runs/{run_id}", response_model=Run)
+def get_run(run_id: int, database: Database) -> Run:
+    """One run; 404 when unknown."""
+    return run_model(runlog.get_run(database, run_id))
+
+
+@router.post("/runs/{run_id}/stop", response_model=Run)
+def stop_run(run_id: int, manager: Manager, database: Database) -> Run:
+    """Stop a run (final checkpoint, flushed log); 409 when it is not running."""
+    manager.stop(run_id)
+    return run_model(runlog.get_run(database, run_id))
+
+
+@router.delete("/runs/{run_id}", status_code=status.HTTP_204_NO_CONTENT)
+def delete_run(run_id: int, manager: Manager) -> Response:
+    """Delete a run that is not going, with its log; 409 while it runs."""
+    manager.delete(run_id)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)
+
+
+@router.get("/variables", response_model=Variables)
+def variables() -> Variables:
+    """The world's sensor variables, which a run may hide."""
+    return Variables(hideable=list(SENSOR_NAMES))

@@ -1,0 +1,161 @@
+"""``/api/studies``: start, list, show, stop and export the paper's experiment (DESIGN.md,
+"Experiment"; QLAP.md §9).
+
+A study runs in its own process (``qlap experiment --resume ID``), detached from the server: it
+is a batch job of hours that checkpoints as it goes, so it outlives a server restart and is
+stopped (``POST /api/studies/{id}/stop``: its agents checkpoint and leave) or resumed
+(``POST /api/studies/{id}/resume``) explicitly.  Its runs are ordinary runs of the log with the
+study's id, so ``/api/runs?study_id=ID`` lists them.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Depends, HTTPException, status
+from fastapi.responses import PlainTextResponse
+from pydantic import BaseModel, Field
+
+from app import experiment, report, study
+from app.api.deps import get_settings
+from app.settings import Settings
+
+router = APIRouter(prefix="/api", tags=["studies"])
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+
+
+class StudyCreate(BaseModel):
+    """A study to start; every field has the paper's default."""
+
+    name: str | None = Field(None, description="unique; default from the size and seed")
+    agents: int = Field(20, ge=1, description="agents per condition")
+    steps: int = Field(150_000, ge=1, description="steps per phase")
+    conditions: list[Literal["transfer", "non-transfer"]] = Field(
+        default_factory=lambda: list(experiment.CONDITIONS), min_length=1)
+    evaluate_every: int = Field(10_000, ge=1)
+    episodes: int = Field(100, ge=1)
+    seed: int = Field(0, ge=0)
+    checkpoint_every: int = Field(10_000, ge=1)
+    workers: int = Field(os.cpu_count() or 1, ge=1, description="agents run at once")
+
+
+class Study(BaseModel):
+    """A study as the API shows it: its row, whether its process lives, its runs' progress."""
+
+    id: int
+    name: str
+    config: dict[str, Any]
+    status: str
+    pid: int | None
+    error: str | None
+    created: str
+    finished: str | None
+    alive: bool
+    progress: dict[str, dict[str, int]]
+
+
+def _study(settings: Settings, key: int | str) -> study.StudyRecord:
+    try:
+        return study.find_study(settings.db_path, key)
+    except study.StudyNotFound as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from None
+
+
+def _model(settings: Settings, record: study.StudyRecord) -> Study:
+    alive = record.status == "running" and record.pid is not None and experiment.process_alive(record.pid)
+    return Study(**record.to_dict(), alive=alive, progress=_progress(settings, record.id))
+
+
+def _progress(settings: Settings, study_id: int) -> dict[str, dict[str, int]]:
+    with study.connect(settings.db_path) as db:
+        rows = db.query(
+            "select condition, count(*) as runs, sum(status = 'finished') as finished, "
+            "coalesce(sum(step), 0) as steps from runs where study_id = ? group by condition",
+            [study_id])
+        return {r["condition"]: {k: int(r[k] or 0) for k in ("runs", "finished", "steps")}
+                for r in rows}
+
+
+@router.post("/studies", status_code=status.HTTP_201_CREATED, response_model=Study)
+def create_study(body: StudyCreate, settings: SettingsDep) -> Study:
+    """Create a study and start its process; 422 for a config that cannot run, 409 for a
+    name taken by another config."""
+    try:
+        config = experiment.StudyConfig(
+            agents=body.agents, steps=body.steps, conditions=tuple(body.conditions),
+            evaluate_every=body.evaluate_every, episodes=body.episodes, seed=body.seed,
+            checkpoint_every=body.checkpoint_every)
+    except experiment.StudyError as error:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(error)) from None
+    try:
+        record = experiment.open_study(settings.db_path, config, body.name)
+    except experiment.StudyError as error:
+        raise HTTPException(status.HTTP_409_CONFLICT, str(error)) from None
+    start_process(settings, record.id, body.workers)
+    return _model(settings, record)
+
+
+def start_process(settings: Settings, study_id: int, workers: int) -> subprocess.Popen:
+    """Start ``qlap experiment --resume ID`` detached, its output in ``studies/study-ID.log``."""
+    folder = Path(settings.data_dir) / "studies"
+    folder.mkdir(parents=True, exist_ok=True)
+    command = [sys.executable, "-m", "app.cli", "experiment", "--resume", str(study_id),
+               "--db", str(settings.db_path), "--workers", str(workers), "--no-progress"]
+    with (folder / f"study-{study_id}.log").open("ab") as output:
+        return subprocess.Popen(command, stdout=output, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+
+
+@router.get("/studies", response_model=list[Study])
+def list_studies(settings: SettingsDep) -> list[Study]:
+    """Every study, newest first."""
+    return [_model(settings, r) for r in study.list_studies(settings.db_path)]
+
+
+@router.get("/studies/{key}", response_model=Study)
+def get_study(key: str, settings: SettingsDep) -> Study:
+    """One study by id or name; 404 when unknown."""
+    return _model(settings, _study(settings, key))
+
+
+@router.get("/studies/{key}/summary")
+def get_summary(key: str, settings: SettingsDep) -> dict:
+    """The study's curves for Figs. 3–6 (mean ± s.e. per condition), areas, Welch's test."""
+    record = _study(settings, key)
+    return report.study_summary(record, study.study_data(settings.db_path, record))
+
+
+@router.get("/studies/{key}/agents.csv", response_class=PlainTextResponse)
+def get_csv(key: str, settings: SettingsDep) -> PlainTextResponse:
+    """The per-agent CSV of the report."""
+    record = _study(settings, key)
+    handle = io.StringIO()
+    report.csv_rows(study.study_data(settings.db_path, record), handle, record.id)
+    return PlainTextResponse(handle.getvalue(), media_type="text/csv")
+
+
+@router.post("/studies/{key}/stop", response_model=Study)
+def stop_study(key: str, settings: SettingsDep) -> Study:
+    """Ask a running study to stop (its agents checkpoint); 409 when it is not running."""
+    record = _study(settings, key)
+    if record.status != "running" or record.pid is None or not experiment.process_alive(record.pid):
+        raise HTTPException(status.HTTP_409_CONFLICT, f"study {record.id} is not running")
+    os.kill(record.pid, signal.SIGTERM)
+    return _model(settings, record)
+
+
+@router.post("/studies/{key}/resume", response_model=Study)
+def resume_study(key: str, settings: SettingsDep, workers: int = os.cpu_count() or 1) -> Study:
+    """Start an unfinished study's process again; 409 when it is running or finished."""
+    record = _study(settings, key)
+    if record.status == "finished" or _model(settings, record).alive:
+        raise HTTPException(status.HTTP_409_CONFLICT,
+                            f"study {record.id} is {record.status}; nothing to resume")
+    start_process(settings, record.id, workers)
+    return _model(settings, record)

@@ -1,0 +1,104 @@
+"""Serve the dashboard and the REST API (uvicorn on 127.0.0.1:8000), with one run going.
+
+Prints the dashboard's URL and, once its worker is up, the default run's 3D view URL.
+Ctrl-C stops the server and every run it started (each writes a final checkpoint).
+"""
+
+from __future__ import annotations
+
+import argparse
+import socket
+import threading
+import time
+
+from app.cli import CommandError
+
+VIEW_WAIT = 120.0
+"""Seconds to wait for the default run's worker to report its 3D view's port."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    parser.add_argument("--port", type=int, default=8000, help="port to bind (default 8000)")
+    parser.add_argument("--db", default=None, help="SQLite log (default $QLAP_DB or ./data/qlap.db)")
+    parser.add_argument("--no-run", action="store_true", help="do not start the default run")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the default run (default 0)")
+    parser.add_argument("--steps", type=int, default=150_000,
+                        help="step budget of the default run (default 150000)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from app.main import create_app
+    from app.settings import Settings, SettingsError
+
+    try:
+        settings = Settings.from_env()
+    except SettingsError as error:
+        raise CommandError(str(error)) from None
+    if args.db:
+        settings = settings.with_db(args.db)
+    if args.steps < 1:
+        raise CommandError(f"--steps must be at least 1, not {args.steps}")
+    _check_port(args.host, args.port)
+    app = create_app(settings)
+    config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning",
+                            timeout_graceful_shutdown=3)
+    server = _make_server(config)
+    threading.Thread(target=_announce, args=(server, app, args), daemon=True).start()
+    server.run()
+    return 0
+
+
+def _make_server(config):
+    """uvicorn's server, telling the app to end its live-update streams on the first signal."""
+    import uvicorn
+
+    class Server(uvicorn.Server):
+        def handle_exit(self, sig, frame) -> None:
+            begin_closing = getattr(config.app.state, "begin_closing", None)
+            if begin_closing is not None:
+                begin_closing()
+            super().handle_exit(sig, frame)
+
+    return Server(config)
+
+
+def _check_port(host: str, port: int) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as error:
+            raise CommandError(f"cannot bind {host}:{port} ({error.strerror}); "
+                               "choose another with --port") from None
+
+
+def _announce(server, app, args: argparse.Namespace) -> None:
+    while not server.started:
+        if server.should_exit:
+            return
+        time.sleep(0.05)
+    print(f"QLAP dashboard: http://{args.host}:{args.port}/", flush=True)
+    if args.no_run:
+        return
+    from app import db as runlog
+    from app.runloop import RunConfig
+
+    run_id = app.state.manager.start(RunConfig(seed=args.seed, steps=args.steps), name="default")
+    print(f"run {run_id} started (seed {args.seed}, {args.steps} steps)", flush=True)
+    deadline = time.monotonic() + VIEW_WAIT
+    while time.monotonic() < deadline and not server.should_exit:
+        database = runlog.connect(app.state.settings.db_path, readonly=True)
+        try:
+            run = runlog.get_run(database, run_id)
+        finally:
+            database.close()
+        if run["viser_port"]:
+            print(f"run {run_id} 3D view: http://127.0.0.1:{run['viser_port']}/", flush=True)
+            return
+        if run["status"] not in ("created", "running"):
+            print(f"run {run_id} ended: {run['status']} {run['error'] or ''}".strip(), flush=True)
+            return
+        time.sleep(0.2)

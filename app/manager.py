@@ -1,0 +1,196 @@
+"""The run manager: owns the worker processes of one app (DESIGN.md, "Runs").
+
+It creates the run row, spawns the worker, stops it (stop event, then terminate after
+``stop_timeout``), reaps workers that die (``failed`` with their exit code when they could not
+log it themselves), enforces the concurrent-run limit and, on start, marks runs left ``running``
+by a dead process ``interrupted``.  :meth:`RunManager.shutdown` stops every worker and leaves
+no orphans.  Routers call it; they never touch processes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import threading
+from dataclasses import dataclass
+from multiprocessing.process import BaseProcess
+from multiprocessing.synchronize import Event
+from typing import Any
+
+from app import db as runlog
+from app.db import ACTIVE_STATUSES, RunLog, RunNotFound
+from app.runloop import RunConfig
+from app.settings import Settings
+from app.worker import WorkerSpec, start_worker
+
+REAP_EVERY = 0.5
+"""Seconds between looks at the workers for ones that died."""
+
+
+class RunLimitReached(RuntimeError):
+    """As many runs are going as the settings allow (``QLAP_MAX_RUNS``)."""
+
+    def __init__(self, limit: int):
+        super().__init__(f"{limit} run(s) already going, the most allowed (QLAP_MAX_RUNS)")
+        self.limit = limit
+
+
+class RunNotActive(RuntimeError):
+    """The run is not going, so it cannot be stopped."""
+
+    def __init__(self, run_id: int, status: str):
+        super().__init__(f"run {run_id} is {status}, not running")
+        self.run_id = run_id
+        self.status = status
+
+
+class RunStillActive(RuntimeError):
+    """The run is going; stop it before deleting it."""
+
+    def __init__(self, run_id: int, status: str):
+        super().__init__(f"run {run_id} is {status}; stop it before deleting it")
+        self.run_id = run_id
+        self.status = status
+
+
+@dataclass
+class Worker:
+    """One spawned worker and its stop event."""
+
+    run_id: int
+    process: BaseProcess
+    stop_event: Event
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether a process with this id exists (and is not a zombie we could reap)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return True
+
+
+class RunManager:
+    """Starts, stops and watches the runs of one app."""
+
+    def __init__(self, settings: Settings):
+        self.settings = settings
+        self.log = RunLog(settings.db_path)
+        self.interrupted = runlog.mark_interrupted(self.log.db, pid_alive)
+        self._workers: dict[int, Worker] = {}
+        self._lock = threading.RLock()
+        self._closing = threading.Event()
+        self._reaper = threading.Thread(target=self._reap_forever, name="qlap-reaper",
+                                        daemon=True)
+        self._reaper.start()
+
+    # --- starting ----------------------------------------------------------------------
+
+    def start(self, config: RunConfig, name: str | None = None, study_id: int | None = None,
+              condition: str | None = None) -> int:
+        """Create a run and spawn its worker; :class:`RunLimitReached` beyond the limit."""
+        with self._lock:
+            self.reap()
+            if len(self._workers) >= self.settings.max_runs:
+                raise RunLimitReached(self.settings.max_runs)
+            run_id = self.log.create_run(_config_dict(config), name=name, study_id=study_id,
+                                         condition=condition, steps=config.steps)
+            spec = WorkerSpec(
+                run_id=run_id, db_path=str(self.settings.db_path), config=config,
+                checkpoint_dir=str(self.settings.checkpoint_root / f"run-{run_id}"),
+                log_every=self.settings.log_every, view=self.settings.view,
+                view_fps=self.settings.view_fps, parent_pid=os.getpid(),
+            )
+            process, stop_event = start_worker(spec)
+            self._workers[run_id] = Worker(run_id, process, stop_event)
+            return run_id
+
+    def active(self) -> list[int]:
+        """Ids of the runs whose workers are alive."""
+        with self._lock:
+            return sorted(self._workers)
+
+    # --- stopping ----------------------------------------------------------------------
+
+    def stop(self, run_id: int, wait: float | None = None) -> None:
+        """Ask a run to stop and wait up to ``wait`` seconds (default the stop timeout)."""
+        with self._lock:
+            worker = self._workers.get(run_id)
+            status = runlog.get_run(self.log.db, run_id)["status"]
+            if worker is None or status not in ACTIVE_STATUSES:
+                raise RunNotActive(run_id, status)
+            worker.stop_event.set()
+        self._join(worker, self.settings.stop_timeout if wait is None else wait)
+
+    def _join(self, worker: Worker, timeout: float) -> None:
+        worker.process.join(timeout)
+        if worker.process.is_alive():
+            worker.process.terminate()
+            worker.process.join(2.0)
+        if worker.process.is_alive():
+            worker.process.kill()
+            worker.process.join(2.0)
+        self.reap()
+
+    def delete(self, run_id: int) -> None:
+        """Remove a run that is not going, with everything it logged."""
+        with self._lock:
+            self.reap()
+            status = runlog.get_run(self.log.db, run_id)["status"]
+            if run_id in self._workers:
+                raise RunStillActive(run_id, status)
+            runlog.delete_run(self.log.db, run_id)
+
+    def shutdown(self, timeout: float | None = None) -> None:
+        """Stop every worker (stop event, then terminate) and the reaper; no orphans."""
+        self._closing.set()
+        with self._lock:
+            workers = list(self._workers.values())
+        for worker in workers:
+            worker.stop_event.set()
+        deadline = self.settings.stop_timeout if timeout is None else timeout
+        for worker in workers:
+            self._join(worker, deadline)
+        self._reaper.join(2.0)
+        self.log.close()
+
+    # --- reaping -----------------------------------------------------------------------
+
+    def reap(self) -> list[int]:
+        """Forget workers that exited; mark ``failed`` those that died without saying why."""
+        with self._lock:
+            gone = [w for w in self._workers.values() if not w.process.is_alive()]
+            for worker in gone:
+                del self._workers[worker.run_id]
+                self._settle(worker)
+            return [w.run_id for w in gone]
+
+    def _settle(self, worker: Worker) -> None:
+        try:
+            run = runlog.get_run(self.log.db, worker.run_id)
+        except RunNotFound:
+            return
+        if run["status"] in ACTIVE_STATUSES:
+            code = worker.process.exitcode
+            self.log.set_status(worker.run_id, "failed",
+                                error=f"the worker process died (exit code {code})")
+
+    def _reap_forever(self) -> None:
+        while not self._closing.wait(REAP_EVERY):
+            self.reap()
+
+
+def _config_dict(config: RunConfig) -> dict[str, Any]:
+    data = dataclasses.asdict(config)
+    params = getattr(config, "params", None)
+    if params is not None and hasattr(params, "to_dict"):
+        data["params"] = params.to_dict()
+    data["hidden"] = list(config.hidden)
+    return data

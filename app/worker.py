@@ -1,0 +1,240 @@
+"""The worker process: one run, one world, one agent (DESIGN.md, "Runs").
+
+:func:`run_worker` is the target of a spawned process and works for any
+:class:`app.runloop.RunConfig`.  It builds the world and the agent inside itself, runs the
+loop, and writes the log through :class:`app.db.RunLog`.  It exits when the stop event is set
+(status ``stopped``, after a final checkpoint and a flush), when the step budget is spent
+(``finished``), or when its parent dies (``interrupted``); an exception marks the run
+``failed`` with the error text.  Logging happens every ``log_every`` steps in one transaction
+and the 3D view sends a frame only when one is due, so neither slows learning.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+import traceback
+from collections.abc import Mapping
+from dataclasses import dataclass
+from multiprocessing.context import BaseContext
+from multiprocessing.process import BaseProcess
+from multiprocessing.synchronize import Event
+from pathlib import Path
+from typing import Any
+
+from app.db import RunLog
+from app.runloop import RunConfig, RunLoop
+
+WATCH_EVERY = 0.1
+"""Seconds between looks at the stop event and the parent (cheap, but not free per step)."""
+
+
+@dataclass(frozen=True)
+class WorkerSpec:
+    """What a worker needs: the run's id and config, where to log and checkpoint, the view."""
+
+    run_id: int
+    db_path: str
+    config: RunConfig
+    checkpoint_dir: str | None = None
+    log_every: int = 500
+    view: bool = True
+    view_fps: float = 30.0
+    parent_pid: int | None = None
+
+
+class ParentDied(Exception):
+    """The process that started this worker is gone."""
+
+
+class Watch:
+    """Decides when the loop must stop: stop event, step budget, parent death."""
+
+    def __init__(self, stop_event: Event | None, parent_pid: int | None):
+        self.stop_event = stop_event
+        self.parent_pid = parent_pid
+        self.reason: str | None = None
+        self._next_look = 0.0
+
+    def __call__(self) -> bool:
+        now = time.monotonic()
+        if now < self._next_look:
+            return self.reason is not None
+        self._next_look = now + WATCH_EVERY
+        if self.stop_event is not None and self.stop_event.is_set():
+            self.reason = "stopped"
+        elif self.parent_pid is not None and os.getppid() != self.parent_pid:
+            self.reason = "interrupted"
+        return self.reason is not None
+
+
+class Recorder:
+    """Turns the loop's progress into log rows: metrics, landmark and action changes."""
+
+    def __init__(self, log: RunLog, run_id: int):
+        self.log = log
+        self.run_id = run_id
+        self.landmarks: dict[str, list[float]] = {}
+        self.action_status: dict[str, str] = {}
+        self.last_snapshot: dict[str, Any] = {}
+
+    def progress(self, loop: RunLoop, snapshot: Mapping[str, Any]) -> None:
+        """Log one metrics row, the changes since the last, and the structure; one transaction."""
+        step = int(snapshot["step"])
+        self.last_snapshot = dict(snapshot)
+        self.log.log_metrics(self.run_id, snapshot)
+        self._landmark_changes(step, snapshot.get("landmarks") or {})
+        structure = loop.agent.structure()
+        self._action_changes(step, structure.get("actions") or [])
+        self.log.log_structure(self.run_id, step, structure)
+        self.log.flush()
+        self.log.update_run(self.run_id, step=step)
+
+    def _landmark_changes(self, step: int, landmarks: Mapping[str, list[float]]) -> None:
+        for variable, values in landmarks.items():
+            before = set(self.landmarks.get(variable, []))
+            after = set(values)
+            for value in sorted(after - before):
+                self.log.log_landmark_change(self.run_id, step, variable, value, "added")
+            for value in sorted(before - after):
+                self.log.log_landmark_change(self.run_id, step, variable, value, "removed")
+        self.landmarks = {variable: list(values) for variable, values in landmarks.items()}
+
+    def _action_changes(self, step: int, actions: list[Mapping[str, Any]]) -> None:
+        now = {str(_action_name(a)): str(a.get("status")) for a in actions}
+        for name, status in now.items():
+            previous = self.action_status.get(name)
+            if status != previous:
+                self.log.log_action_change(self.run_id, step, name, status, previous)
+        for name in set(self.action_status) - set(now):
+            self.log.log_action_change(self.run_id, step, name, "deleted",
+                                       self.action_status[name])
+        self.action_status = now
+
+
+def _action_name(action: Mapping[str, Any]) -> Any:
+    return action.get("name") or action.get("event") or action.get("id")
+
+
+def run_worker(spec: WorkerSpec, stop_event: Event | None = None) -> str:
+    """Run one run to its end and return its final status (the target of a spawned process)."""
+    log = RunLog(spec.db_path)
+    log.update_run(spec.run_id, pid=os.getpid())
+    loop = view = None
+    try:
+        checkpoints = Path(spec.checkpoint_dir) if spec.checkpoint_dir else None
+        loop = RunLoop(spec.config, checkpoint_dir=checkpoints)
+        view = _open_view(spec, loop, log)
+        log.set_status(spec.run_id, "running")
+        status = _drive(spec, loop, view, log, Watch(stop_event, spec.parent_pid))
+        log.set_status(spec.run_id, status)
+        return status
+    except BaseException as error:  # a crash of any kind must reach the log
+        log.set_status(spec.run_id, "failed", error=_describe(error))
+        if isinstance(error, Exception):
+            return "failed"
+        raise
+    finally:
+        _close(view, loop, log)
+
+
+def _open_view(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> Any:
+    if not spec.view:
+        return None
+    from app.view import View
+
+    view = View(loop.world, fps=spec.view_fps)
+    log.update_run(spec.run_id, viser_port=view.port)
+    return view
+
+
+def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch) -> str:
+    recorder = Recorder(log, spec.run_id)
+
+    def should_stop() -> bool:
+        if view is not None and view.due():
+            view.update(loop.world, _last_reading(loop), _focus(loop))
+        return watch()
+
+    def on_evaluation(result: Any) -> None:
+        log.log_evaluation(spec.run_id, _step_of(result, loop), result)
+
+    def on_checkpoint(path: Any) -> None:
+        log.update_run(spec.run_id, checkpoint=str(path))
+
+    loop.run(
+        should_stop=should_stop,
+        on_progress=lambda snapshot: recorder.progress(loop, snapshot),
+        progress_every=spec.log_every,
+        on_evaluation=on_evaluation,
+        on_checkpoint=on_checkpoint,
+    )
+    if watch.reason is None:
+        _final_progress(loop, recorder)
+        return "finished"
+    _final_progress(loop, recorder)
+    if watch.reason == "stopped":
+        _final_checkpoint(spec, loop, log)
+    return watch.reason
+
+
+def _final_progress(loop: RunLoop, recorder: Recorder) -> None:
+    snapshot = loop.snapshot()
+    if int(snapshot["step"]) != int(recorder.last_snapshot.get("step", -1)):
+        recorder.progress(loop, snapshot)
+
+
+def _final_checkpoint(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> None:
+    if spec.checkpoint_dir is None:
+        return
+    path = Path(spec.checkpoint_dir) / f"step-{loop.t}"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    loop.agent.save(path)
+    log.update_run(spec.run_id, checkpoint=str(path))
+
+
+def _last_reading(loop: RunLoop) -> Mapping[str, float] | None:
+    return getattr(loop, "reading", None)
+
+
+def _focus(loop: RunLoop) -> dict[str, Any]:
+    agent = loop.agent
+    return {
+        "step": loop.t,
+        "exploration_action": getattr(agent, "exploration_action", None),
+        "plan_stack": getattr(agent, "plan_stack", None) or [],
+    }
+
+
+def _step_of(result: Any, loop: RunLoop) -> int:
+    step = result.get("step") if isinstance(result, Mapping) else getattr(result, "step", None)
+    return int(step if step is not None else loop.t)
+
+
+def _describe(error: BaseException) -> str:
+    text = "".join(traceback.format_exception(error))
+    return f"{type(error).__name__}: {error}\n\n{text[-4000:]}"
+
+
+def _close(view: Any, loop: Any, log: RunLog) -> None:
+    for closer in (getattr(view, "close", None), getattr(loop, "close", None)):
+        if closer is not None:
+            try:
+                closer()
+            except Exception:  # closing must not hide the run's own outcome
+                pass
+    log.close()
+
+
+def start_worker(
+    spec: WorkerSpec, context: BaseContext | None = None
+) -> tuple[BaseProcess, Event]:
+    """Spawn a worker process for ``spec`` and return it with its stop event."""
+    context = context or multiprocessing.get_context("spawn")
+    stop_event = context.Event()
+    process = context.Process(
+        target=run_worker, args=(spec, stop_event), name=f"qlap-run-{spec.run_id}", daemon=True
+    )
+    process.start()
+    return process, stop_event

@@ -1,0 +1,390 @@
+// The QLAP dashboard: polls the REST API once a second (GET .../metrics?since=STEP) and redraws
+// the charts with Plotly.react; a constant layout.uirevision keeps the user's zoom and pan.
+"use strict";
+
+const POLL_MS = 1000;
+const ACTIVE = new Set(["created", "running", "stopping"]);
+const COLOURS = ["#2a6fdb", "#e67e22", "#27ae60", "#8e44ad", "#c0392b", "#16a085", "#7f8c8d"];
+const PLOT_CONFIG = { responsive: true, displaylogo: false };
+
+const state = {
+  runs: [],
+  selected: null,
+  compare: new Set(),
+  data: new Map(), // run id -> {metrics: [], evaluations: [], lastStep, lastEvaluation}
+  chosenAction: null,
+  viserUrl: null,
+  busy: false,
+};
+
+async function api(path, options = {}) {
+  const response = await fetch(path, options);
+  if (response.status === 204) return null;
+  const body = await response.json().catch(() => ({}));
+  if (!response.ok) {
+    const message = body.message || (typeof body.detail === "string" ? body.detail
+      : JSON.stringify(body.detail));
+    throw new Error(`${response.status}: ${message}`);
+  }
+  return body;
+}
+
+// --- the run list -------------------------------------------------------------------------
+
+function runLabel(run) {
+  return run.name ? `#${run.id} ${run.name}` : `#${run.id}`;
+}
+
+function renderRuns() {
+  const body = document.querySelector("#runs tbody");
+  body.replaceChildren(...state.runs.map(runRow));
+}
+
+function runRow(run) {
+  const row = document.createElement("tr");
+  row.className = "run" + (run.id === state.selected ? " selected" : "");
+  row.dataset.runId = run.id;
+  const compare = document.createElement("input");
+  compare.type = "checkbox";
+  compare.checked = state.compare.has(run.id);
+  compare.title = "overlay this run on the comparison charts";
+  compare.addEventListener("click", (event) => {
+    event.stopPropagation();
+    if (compare.checked) state.compare.add(run.id); else state.compare.delete(run.id);
+    refresh();
+  });
+  const steps = run.steps ? ` / ${run.steps.toLocaleString()}` : "";
+  row.append(cell(compare), cell(runLabel(run)),
+    cell(run.status, `status-${run.status}`), cell(`${run.step.toLocaleString()}${steps}`),
+    cell(runButton(run)));
+  if (run.error) row.title = run.error;
+  row.addEventListener("click", () => select(run.id));
+  return row;
+}
+
+function cell(content, className) {
+  const td = document.createElement("td");
+  if (className) td.className = className;
+  if (content instanceof Node) td.append(content); else td.textContent = content;
+  return td;
+}
+
+function runButton(run) {
+  const button = document.createElement("button");
+  button.className = "small" + (ACTIVE.has(run.status) ? " danger" : "");
+  const active = ACTIVE.has(run.status);
+  button.textContent = active ? "stop" : "delete";
+  button.dataset.action = active ? "stop" : "delete";
+  button.addEventListener("click", async (event) => {
+    event.stopPropagation();
+    button.disabled = true;
+    try {
+      if (active) await api(`/api/runs/${run.id}/stop`, { method: "POST" });
+      else await api(`/api/runs/${run.id}`, { method: "DELETE" });
+      if (!active) { state.data.delete(run.id); state.compare.delete(run.id); }
+      if (!active && state.selected === run.id) state.selected = null;
+    } catch (error) {
+      showMessage(error.message);
+    }
+    refresh();
+  });
+  return button;
+}
+
+function select(runId) {
+  state.selected = runId;
+  state.chosenAction = null;
+  renderRuns();
+  refresh();
+}
+
+// --- the start form -----------------------------------------------------------------------
+
+async function setUpForm() {
+  const { hideable } = await api("/api/variables");
+  const fieldset = document.getElementById("hidden-vars");
+  for (const name of hideable) {
+    const label = document.createElement("label");
+    const box = document.createElement("input");
+    box.type = "checkbox";
+    box.name = "hidden";
+    box.value = name;
+    label.append(box, ` ${name}`);
+    fieldset.append(label);
+  }
+  document.getElementById("start-form").addEventListener("submit", startRun);
+}
+
+function formConfig(form) {
+  const data = new FormData(form);
+  const config = {
+    seed: Number(data.get("seed")),
+    steps: Number(data.get("steps")),
+    action_choice: data.get("action_choice"),
+    hidden: data.getAll("hidden"),
+    evaluate_every: data.get("evaluate_every") === "" ? null : Number(data.get("evaluate_every")),
+  };
+  if (data.get("name")) config.name = data.get("name");
+  return config;
+}
+
+async function startRun(event) {
+  event.preventDefault();
+  try {
+    const run = await api("/api/runs", {
+      method: "POST",
+      headers: { "Content-Type": "application/json" },
+      body: JSON.stringify(formConfig(event.target)),
+    });
+    showMessage(`started run ${run.id}`, true);
+    state.selected = run.id;
+    await refresh();
+  } catch (error) {
+    showMessage(error.message);
+  }
+}
+
+function showMessage(text, ok = false) {
+  const message = document.getElementById("form-message");
+  message.textContent = text;
+  message.className = "message" + (ok ? " ok" : "");
+}
+
+// --- polling ------------------------------------------------------------------------------
+
+async function refresh() {
+  if (state.busy) return;
+  state.busy = true;
+  try {
+    state.runs = await api("/api/runs");
+    const ids = new Set(state.runs.map((run) => run.id));
+    if (state.selected === null || !ids.has(state.selected)) {
+      state.selected = state.runs.length ? state.runs[0].id : null;
+    }
+    for (const id of [...state.compare]) if (!ids.has(id)) state.compare.delete(id);
+    renderRuns();
+    await Promise.all(watchedIds().map(fetchRunData));
+    draw();
+  } catch (error) {
+    document.getElementById("selected-status").textContent = `cannot reach the server: ${error.message}`;
+  } finally {
+    state.busy = false;
+  }
+}
+
+function watchedIds() {
+  const ids = new Set(state.compare);
+  if (state.selected !== null) ids.add(state.selected);
+  return [...ids];
+}
+
+async function fetchRunData(runId) {
+  if (!state.data.has(runId)) {
+    state.data.set(runId, { metrics: [], evaluations: [], lastStep: -1, lastEvaluation: -1 });
+  }
+  const entry = state.data.get(runId);
+  const [metrics, evaluations] = await Promise.all([
+    api(`/api/runs/${runId}/metrics?since=${entry.lastStep}`),
+    api(`/api/runs/${runId}/evaluations?since=${entry.lastEvaluation}`),
+  ]);
+  if (metrics.length) {
+    entry.metrics.push(...metrics);
+    entry.lastStep = metrics[metrics.length - 1].step;
+  }
+  if (evaluations.length) {
+    entry.evaluations.push(...evaluations);
+    entry.lastEvaluation = evaluations[evaluations.length - 1].step;
+  }
+}
+
+// --- drawing ------------------------------------------------------------------------------
+
+function selectedRun() {
+  return state.runs.find((run) => run.id === state.selected) || null;
+}
+
+function layout(title, extra = {}) {
+  return {
+    title: { text: title, font: { size: 14 } },
+    margin: { l: 50, r: 10, t: 34, b: 40 },
+    xaxis: { title: { text: "step" } },
+    legend: { orientation: "h", y: -0.2 },
+    uirevision: `run-${state.selected}`,
+    ...extra,
+  };
+}
+
+function draw() {
+  drawSelected();
+  const run = selectedRun();
+  const rows = run ? state.data.get(run.id)?.metrics || [] : [];
+  const steps = rows.map((row) => row.step);
+  drawOverlay("chart-dbns", "DBNs", (m) => m.dbns, "DBNs");
+  Plotly.react("chart-actions", actionTraces(rows, steps),
+    layout("Actions: open, full, closed", { yaxis: { title: { text: "actions" } } }), PLOT_CONFIG);
+  Plotly.react("chart-landmarks", landmarkCountTraces(rows, steps),
+    layout("Landmarks per variable", { yaxis: { title: { text: "landmarks" } } }), PLOT_CONFIG);
+  Plotly.react("chart-landmark-lines", landmarkLineTraces(rows),
+    layout("Landmark positions (latest)", { xaxis: { title: { text: "value" } }, showlegend: false }),
+    PLOT_CONFIG);
+  drawCalls(rows, steps);
+  drawOverlay("chart-bang", "calls of qa(bang, true) per interval", bangCalls, "calls");
+  drawRewards();
+  drawOverlay("chart-speed", "Steps per second", (m) => m.steps_per_second, "steps/s");
+}
+
+function drawSelected() {
+  const run = selectedRun();
+  const title = document.getElementById("selected-title");
+  const status = document.getElementById("selected-status");
+  const links = document.getElementById("selected-links");
+  if (!run) {
+    title.textContent = "No run selected";
+    status.textContent = "Start a run with the form on the left.";
+    links.replaceChildren();
+    setViser(null, null);
+    return;
+  }
+  const config = run.config || {};
+  title.textContent = `Run ${runLabel(run)}: ${run.status}`;
+  const hidden = (config.hidden || []).length ? `, hidden ${config.hidden.join(", ")}` : "";
+  status.textContent = `seed ${config.seed}, ${config.action_choice} action choice${hidden}; ` +
+    `step ${run.step.toLocaleString()} of ${(run.steps || 0).toLocaleString()}; ` +
+    `updated ${new Date().toLocaleTimeString()}` + (run.error ? ` — ${run.error.split("\n")[0]}` : "");
+  links.innerHTML = `export: <a href="/api/runs/${run.id}/export.csv">metrics CSV</a> · ` +
+    `<a href="/api/runs/${run.id}/export.csv?table=evaluations">evaluations CSV</a> · ` +
+    `<a href="/api/runs/${run.id}/export.json">everything as JSON</a> · ` +
+    `structure: <a href="/api/runs/${run.id}/landmarks">landmarks</a> · ` +
+    `<a href="/api/runs/${run.id}/actions">actions</a> · <a href="/api/runs/${run.id}/dbns">DBNs</a>`;
+  setViser(run.viser_url, run);
+}
+
+function setViser(url, run) {
+  const frame = document.getElementById("viser");
+  const note = document.getElementById("viser-note");
+  if (url !== state.viserUrl) {
+    frame.src = url || "about:blank";
+    state.viserUrl = url;
+  }
+  if (url) note.textContent = `live at ${url}`;
+  else if (run && ACTIVE.has(run.status)) note.textContent = "the 3D view is starting …";
+  else note.textContent = run ? "the 3D view lives only while its run is going" : "";
+}
+
+function overlayIds() {
+  const ids = watchedIds();
+  return ids.sort((a, b) => (a === state.selected ? -1 : b === state.selected ? 1 : a - b));
+}
+
+function runName(runId) {
+  const run = state.runs.find((r) => r.id === runId);
+  return run ? runLabel(run) : `#${runId}`;
+}
+
+function drawOverlay(id, title, value, yTitle) {
+  const traces = overlayIds().map((runId, index) => {
+    const rows = state.data.get(runId)?.metrics || [];
+    return {
+      x: rows.map((row) => row.step), y: rows.map(value), name: runName(runId),
+      mode: "lines", line: { color: COLOURS[index % COLOURS.length] },
+    };
+  });
+  Plotly.react(id, traces, layout(title, { yaxis: { title: { text: yTitle } } }), PLOT_CONFIG);
+}
+
+function actionTraces(rows, steps) {
+  const series = [["closed", "#27ae60"], ["full", "#e67e22"], ["open", "#2a6fdb"]];
+  return series.map(([name, colour]) => ({
+    x: steps, y: rows.map((row) => row[`actions_${name}`]), name, stackgroup: "actions",
+    mode: "lines", line: { color: colour },
+  }));
+}
+
+function landmarkCountTraces(rows, steps) {
+  const variables = new Set();
+  for (const row of rows) Object.keys(row.landmarks || {}).forEach((v) => variables.add(v));
+  return [...variables].sort().map((variable) => ({
+    x: steps, y: rows.map((row) => (row.landmarks?.[variable] || []).length), name: variable,
+    mode: "lines",
+  }));
+}
+
+function landmarkLineTraces(rows) {
+  const latest = rows.length ? rows[rows.length - 1].landmarks || {} : {};
+  const variables = Object.keys(latest).sort();
+  const x = [];
+  const y = [];
+  for (const variable of variables) {
+    for (const value of latest[variable]) { x.push(value); y.push(variable); }
+  }
+  return [{ x, y, mode: "markers", type: "scatter", marker: { size: 9, symbol: "line-ns-open",
+    line: { width: 2 } }, hovertemplate: "%{y} = %{x:.3f}<extra></extra>" }];
+}
+
+function actionNames(rows) {
+  const names = new Set();
+  for (const row of rows.slice(-20)) {
+    Object.keys(row.calls_total || {}).forEach((n) => names.add(n));
+    Object.keys(row.calls || {}).forEach((n) => names.add(n));
+  }
+  return [...names].sort();
+}
+
+function drawCalls(rows, steps) {
+  const select = document.getElementById("calls-action");
+  const names = actionNames(rows);
+  if (state.chosenAction === null || !names.includes(state.chosenAction)) {
+    state.chosenAction = names.find((n) => /x_rl|x_lr|y_tb/.test(n) && !/^u_/.test(n))
+      || names[0] || null;
+  }
+  if ([...select.options].map((o) => o.value).join() !== names.join()) {
+    select.replaceChildren(...names.map((name) => new Option(name, name)));
+  }
+  if (state.chosenAction) select.value = state.chosenAction;
+  const action = state.chosenAction;
+  const calls = (row, kind) => (action && row.calls?.[action]?.[kind]) || 0;
+  Plotly.react("chart-calls", [
+    { x: steps, y: rows.map((row) => calls(row, "exploration")), name: "exploration", mode: "lines" },
+    { x: steps, y: rows.map((row) => calls(row, "subaction")), name: "subaction", mode: "lines" },
+  ], layout(action ? `Calls of ${action}` : "Calls (no actions yet)",
+    { yaxis: { title: { text: "calls per interval" } } }), PLOT_CONFIG);
+}
+
+function bangAction(calls) {
+  return Object.keys(calls || {}).find((name) => /bang/.test(name) && /(1|true)/.test(name));
+}
+
+function bangCalls(row) {
+  const name = bangAction(row.calls);
+  if (!name) return 0;
+  return (row.calls[name].exploration || 0) + (row.calls[name].subaction || 0);
+}
+
+function drawRewards() {
+  const traces = [];
+  overlayIds().forEach((runId, index) => {
+    const rows = state.data.get(runId)?.evaluations || [];
+    const colour = COLOURS[index % COLOURS.length];
+    const steps = rows.map((row) => row.step);
+    traces.push({
+      x: steps, y: rows.map((row) => row.mean_reward), name: runName(runId), mode: "lines+markers",
+      line: { color: colour }, error_y: { type: "data", array: rows.map((row) => row.stderr || 0),
+        visible: true },
+    });
+    traces.push({
+      x: steps, y: rows.map((row) => row.baseline_mean_reward), name: `${runName(runId)} random`,
+      mode: "lines", line: { color: colour, dash: "dash" },
+    });
+  });
+  Plotly.react("chart-reward", traces,
+    layout("Evaluation reward (mean ± s.e.)", { yaxis: { title: { text: "reward" } } }), PLOT_CONFIG);
+}
+
+document.getElementById("calls-action").addEventListener("change", (event) => {
+  state.chosenAction = event.target.value;
+  draw();
+});
+
+setUpForm().catch((error) => showMessage(error.message));
+refresh();
+setInterval(refresh, POLL_MS);

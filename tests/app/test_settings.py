@@ -1,0 +1,57 @@
+"""Settings from environment variables (app/settings.py)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from app.settings import Settings, SettingsError
+
+
+def test_defaults_without_environment():
+    settings = Settings.from_env({})
+    assert settings.db_path == Path("data/qlap.db")
+    assert settings.data_dir == Path("data")
+    assert settings.max_runs == (os.cpu_count() or 1)
+    assert (settings.log_every, settings.view, settings.view_fps) == (500, True, 30.0)
+    assert settings.checkpoint_root == Path("data/checkpoints")
+
+
+def test_every_variable_is_read():
+    settings = Settings.from_env({
+        "QLAP_DB": "/tmp/x/runs.db", "QLAP_DATA": "/tmp/y", "QLAP_MAX_RUNS": "3",
+        "QLAP_LOG_EVERY": "100", "QLAP_VIEW": "0", "QLAP_VIEW_FPS": "10",
+        "QLAP_STOP_TIMEOUT": "4",
+    })
+    assert settings.db_path == Path("/tmp/x/runs.db")
+    assert settings.data_dir == Path("/tmp/y")
+    assert (settings.max_runs, settings.log_every, settings.view) == (3, 100, False)
+    assert (settings.view_fps, settings.stop_timeout) == (10.0, 4.0)
+
+
+def test_checkpoints_go_beside_the_database_by_default():
+    assert Settings.from_env({"QLAP_DB": "/tmp/x/runs.db"}).data_dir == Path("/tmp/x")
+    assert Settings().with_db("/tmp/z/a.db").checkpoint_root == Path("/tmp/z/checkpoints")
+
+
+@pytest.mark.parametrize(("name", "value", "message"), [
+    ("QLAP_MAX_RUNS", "many", "QLAP_MAX_RUNS must be a whole number, not 'many'"),
+    ("QLAP_MAX_RUNS", "0", "QLAP_MAX_RUNS must be at least 1, not 0"),
+    ("QLAP_VIEW", "maybe", "QLAP_VIEW must be 0 or 1, not 'maybe'"),
+])
+def test_bad_values_name_the_variable(name, value, message):
+    with pytest.raises(SettingsError) as error:
+        Settings.from_env({name: value})
+    assert str(error.value) == message
+
+
+def test_every_variable_is_documented_in_the_module_and_the_readme():
+    import app.settings as module
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    for name in ("QLAP_DB", "QLAP_DATA", "QLAP_MAX_RUNS", "QLAP_LOG_EVERY", "QLAP_VIEW",
+                 "QLAP_VIEW_FPS", "QLAP_STOP_TIMEOUT"):
+        assert f"``{name}``" in module.__doc__
+        assert f"`{name}`" in readme, f"{name} missing from the README"
