@@ -1,0 +1,74 @@
+"""Deletion for cognitive load (QLAP.md §7; the paper's §III, restriction 3).
+
+Three rules, applied every learning period; each returns ids and leaves the cascade (an action
+losing its last plan, plans whose antecedent action is gone) to :class:`qlap.agent.Agent`:
+
+(a) when an action is closed, every DBN predicting its event that is not one of its plans;
+(b) a DBN that has not become a plan ``dbn_plan_deadline`` steps after it was created;
+(c) when the action is not closed, a plan whose reliability is below ``min_plan_reliability``
+    in every context value (values with at least ``min_context_count`` trials; a plan with no
+    such value is kept until it has evidence).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from qlap.actions import CLOSED, Action
+from qlap.dbn import DBN
+from qlap.events import Event
+from qlap.options import Plan
+from qlap.params import Params
+
+
+def unused_dbns_of_closed_actions(
+    dbns: Mapping[int, DBN], actions: Mapping[Event, Action], params: Params
+) -> list[int]:
+    """Rule (a): DBNs predicting a closed action's event that are not its plans."""
+    doomed = []
+    for dbn_id, dbn in dbns.items():
+        action = actions.get(dbn.consequent)
+        if action is None or action.motor or action.status(params) != CLOSED:
+            continue
+        if dbn_id not in action.plans:
+            doomed.append(dbn_id)
+    return doomed
+
+
+def stale_dbns(
+    dbns: Mapping[int, DBN], plans: Mapping[int, Plan], t: int, params: Params
+) -> list[int]:
+    """Rule (b): DBNs that are not plans ``dbn_plan_deadline`` steps after creation."""
+    return [
+        dbn_id
+        for dbn_id, dbn in dbns.items()
+        if dbn_id not in plans and t - dbn.created_at >= params.dbn_plan_deadline
+    ]
+
+
+def unreliable_plans(
+    dbns: Mapping[int, DBN],
+    plans: Mapping[int, Plan],
+    actions: Mapping[Event, Action],
+    params: Params,
+) -> list[int]:
+    """Rule (c): plans of non-closed actions below ``min_plan_reliability`` everywhere."""
+    doomed = []
+    for plan_id, plan in plans.items():
+        action = actions.get(plan.goal)
+        dbn = dbns.get(plan_id)
+        if action is None or dbn is None or action.status(params) == CLOSED:
+            continue
+        if never_reliable(dbn, params):
+            doomed.append(plan_id)
+    return doomed
+
+
+def never_reliable(dbn: DBN, params: Params) -> bool:
+    """True when every counted context value of ``dbn`` has rel below the floor (rule c)."""
+    counted = [
+        (successes + 1) / (trials + 2)
+        for successes, trials in dbn.table().values()
+        if trials >= params.min_context_count
+    ]
+    return bool(counted) and max(counted) < params.min_plan_reliability

@@ -1,0 +1,117 @@
+"""Exploration: motor babbling, the choice of an action to practise, call counters (QLAP.md §8).
+
+- A :class:`Babble` gives each motor a value drawn uniformly from ``[-1, 1]`` and holds it for a
+  number of steps drawn uniformly from ``babble_min_steps..babble_max_steps`` [ours].
+- :func:`choose_action` picks the action to practise: uniformly among non-motor actions
+  [paper], or, as the named alternative ``"iac"``, by learning progress (Intelligent Adaptive
+  Curiosity, Oudeyer et al.; the paper's §III-A [ours to specify]): each action is drawn with
+  probability proportional to ``max(progress, 0) + plan_choice_floor``, where progress is the
+  success rate over its last ``iac_window`` attempts minus that over the ``iac_window`` before.
+- :class:`CallCounters` counts, per action, calls as an exploration action and as a subaction,
+  in total and since the last snapshot (the paper's Figs. 4 and 5).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from qlap.actions import Action
+from qlap.params import Params
+
+EXPLORATION = "exploration"
+SUBACTION = "subaction"
+
+
+class UnknownActionChoice(ValueError):
+    """``action_choice`` is neither ``"random"`` nor ``"iac"``."""
+
+
+@dataclass
+class Babble:
+    """A motor babble: ``commands`` held until step ``until`` (QLAP.md §8 [ours])."""
+
+    commands: dict[str, float]
+    until: int
+
+    def to_dict(self) -> dict:
+        return {"kind": "babble", "commands": dict(self.commands), "until": self.until}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Babble:
+        return cls({k: float(v) for k, v in data["commands"].items()}, int(data["until"]))
+
+
+def start_babble(
+    motors: Sequence[str], t: int, params: Params, rng: np.random.Generator
+) -> Babble:
+    """A new babble from step ``t``: uniform commands, uniform hold length (§8)."""
+    commands = {m: float(rng.uniform(-1.0, 1.0)) for m in motors}
+    hold = int(rng.integers(params.babble_min_steps, params.babble_max_steps + 1))
+    return Babble(commands, t + hold)
+
+
+def choose_action(
+    actions: Sequence[Action], params: Params, rng: np.random.Generator
+) -> Action:
+    """The action to practise among ``actions`` (non-empty, non-motor), by ``action_choice``."""
+    assert actions, "choose_action needs at least one action"
+    if params.action_choice == "random":
+        return actions[int(rng.integers(len(actions)))]
+    if params.action_choice == "iac":
+        progress = np.array([max(a.learning_progress(params.iac_window), 0.0) for a in actions])
+        weights = progress + params.plan_choice_floor
+        return actions[int(rng.choice(len(actions), p=weights / weights.sum()))]
+    raise UnknownActionChoice(
+        f"action_choice must be 'random' or 'iac', not {params.action_choice!r}"
+    )
+
+
+@dataclass
+class CallCounters:
+    """Calls per action name as an exploration action and as a subaction (Figs. 4, 5)."""
+
+    total: dict[str, dict[str, int]] = field(default_factory=dict)
+    interval: dict[str, dict[str, int]] = field(default_factory=dict)
+    babbles_total: int = 0
+    babbles_interval: int = 0
+
+    def count(self, name: str, kind: str) -> None:
+        """One call of action ``name`` as ``kind`` (``exploration`` or ``subaction``)."""
+        for table in (self.total, self.interval):
+            row = table.setdefault(name, {EXPLORATION: 0, SUBACTION: 0})
+            row[kind] += 1
+
+    def count_babble(self) -> None:
+        self.babbles_total += 1
+        self.babbles_interval += 1
+
+    def take_interval(self) -> tuple[dict[str, dict[str, int]], int]:
+        """The counts since the previous call, and start a new interval."""
+        interval, babbles = self.interval, self.babbles_interval
+        self.interval, self.babbles_interval = {}, 0
+        return interval, babbles
+
+    def calls(self, name: str) -> int:
+        """All calls of ``name`` so far, of both kinds."""
+        row = self.total.get(name)
+        return 0 if row is None else row[EXPLORATION] + row[SUBACTION]
+
+    def to_dict(self) -> dict:
+        return {
+            "total": self.total,
+            "interval": self.interval,
+            "babbles_total": self.babbles_total,
+            "babbles_interval": self.babbles_interval,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> CallCounters:
+        return cls(
+            total={k: dict(v) for k, v in data["total"].items()},
+            interval={k: dict(v) for k, v in data["interval"].items()},
+            babbles_total=int(data["babbles_total"]),
+            babbles_interval=int(data["babbles_interval"]),
+        )
