@@ -245,8 +245,9 @@ class World:
     def _sense(self) -> dict[str, float]:
         client = self._client
         (joint_x, joint_y) = p.getJointStates(self._hand, HAND_JOINTS, physicsClientId=client)
-        self._hand_x = hand_x = joint_x[0]
-        self._hand_y = hand_y = joint_y[0]
+        # The reach limits hold to rounding (≈1e-15); clamping keeps readings inside the ranges.
+        self._hand_x = hand_x = min(REACH_X[1], max(REACH_X[0], joint_x[0]))
+        self._hand_y = hand_y = min(REACH_Y[1], max(REACH_Y[0], joint_y[0]))
         self._block_pose = pose = p.getBasePositionAndOrientation(self._block, physicsClientId=client)
         low, high = box_extent(pose[0], pose[1], self._block_half)
         x_rl, x_lr, y_tb, z_f, e_l, e_r, e_t = relations(hand_x, hand_y, low, high)

@@ -1,0 +1,61 @@
+"""Relational variables equal the geometry of the hand's and block's poses (paper Fig. 2)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from sim.geometry import box_extent, relations
+from sim.world import World
+
+
+def _corners(position, orientation_xyzw, size) -> np.ndarray:
+    """The box's eight corners in world coordinates, via PyBullet's own rotation matrix."""
+    rotation = np.array(p.getMatrixFromQuaternion(orientation_xyzw)).reshape(3, 3)
+    signs = np.array(list(itertools.product((-0.5, 0.5), repeat=3)))
+    return np.asarray(position) + (signs * np.asarray(size)) @ rotation.T
+
+
+def _expected(hand_x: float, hand_y: float, corners: np.ndarray) -> dict[str, float]:
+    low, high = corners.min(axis=0), corners.max(axis=0)
+    return {
+        "x_rl": (hand_x + 0.4) - low[0],
+        "x_lr": (hand_x - 0.4) - high[0],
+        "y_tb": (hand_y + 0.4) - low[1],
+        "z_f": low[2],
+        "e_l": low[0] - (-5.0),
+        "e_r": 5.0 - high[0],
+        "e_t": 5.0 - high[1],
+    }
+
+
+def test_relations_of_a_block_turned_a_quarter_turn() -> None:
+    quarter = p.getQuaternionFromEuler((0.0, 0.0, np.pi / 2))
+    low, high = box_extent((1.0, 2.0, 7.5), quarter, (1.0, 0.5, 0.5))
+    values = relations(0.0, 0.0, low, high)
+    assert values == pytest.approx((-0.1, -1.9, -0.6, 7.0, 5.5, 3.5, 2.0), abs=1e-9)
+
+
+def test_readings_equal_the_geometry_of_the_poses_while_babbling() -> None:
+    rng = np.random.default_rng(11)
+    checked = tipped = 0
+    with World(seed=5) as world:
+        world.reset()
+        for step in range(3000):
+            if step % 10 == 0:
+                motors = rng.uniform(-1.0, 1.0, 2)
+            reading = world.step(motors)
+            if world.block_on_floor:
+                continue
+            position, orientation = world.block_pose()
+            corners = _corners(position, orientation, (world.block_length, 1.0, 1.0))
+            expected = _expected(reading["h_x"], reading["h_y"], corners)
+            assert {n: reading[n] for n in expected} == pytest.approx(expected, abs=1e-9)
+            assert (reading["h_x"], reading["h_y"]) == world.hand_position()
+            checked += 1
+            tipped += abs(orientation[3]) < 0.999
+        assert world.blocks_replaced >= 1
+    assert checked > 2500 and tipped > 0
