@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import math
 import multiprocessing
 import os
 import signal
 import time
+import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -112,12 +114,14 @@ def run_config(config: StudyConfig, condition: str, index: int):
         evaluation_episodes=config.episodes,
         checkpoint_every=config.checkpoint_every,
         params=config.params,
+        reset_at_checkpoint=True,
     )
     if condition == "non-transfer":
         return RunConfig(steps=config.steps, hidden=(), **common)
+    # Evaluating the first phase is pointless: the agent has no bang variable yet.
     return RunConfig(
         steps=2 * config.steps, hidden=TASK_VARIABLES, reveal_at=config.steps,
-        evaluate_from=config.steps, **common,
+        evaluate_after=config.steps, **common,
     )
 
 
@@ -167,12 +171,13 @@ def open_study(db_path: str | Path, config: StudyConfig, name: str | None = None
         raise StudyError(
             f"study {name!r} exists with another config; resume it with --resume {record.id} "
             "or choose another --name")
-    if record.status == "running" and record.pid and _alive(record.pid) and record.pid != os.getpid():
+    if record.status == "running" and record.pid and process_alive(record.pid) and record.pid != os.getpid():
         raise StudyError(f"study {name!r} is already running (pid {record.pid})")
     return record
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether a process with this id exists."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -199,9 +204,16 @@ def run_study(
         study.set_status(settings.db_path, record.id, "interrupted" if interrupted else "failed",
                          error=None if interrupted else f"{type(error).__name__}: {error}")
         raise
-    done = all(o["status"] == "finished" for o in outcomes)
-    study.set_status(settings.db_path, record.id, "finished" if done else "interrupted")
+    study.set_status(settings.db_path, record.id, outcome_status(outcomes))
     return outcomes
+
+
+def outcome_status(outcomes: Sequence[dict]) -> str:
+    """A study's status from its agents': finished when all are, failed when any failed."""
+    statuses = {o["status"] for o in outcomes}
+    if statuses <= {"finished"}:
+        return "finished"
+    return "failed" if "failed" in statuses else "interrupted"
 
 
 # --- execution -----------------------------------------------------------------------------
@@ -290,55 +302,61 @@ def _init_worker(stop, parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _should_stop() -> bool:
-    if _STOP is not None and _STOP.is_set():
-        return True
-    return _PARENT is not None and os.getppid() != _PARENT
-
-
 def run_agent(task: AgentTask) -> dict:
     """Run one agent to its end (resuming from its checkpoint when it has one), logging into
-    the study; returns ``{"run_id", "condition", "index", "status", "step"}``."""
+    the study; returns ``{"run_id", "condition", "index", "status", "step"}``.  A crash marks
+    the run ``failed`` with its error and does not stop the study's other agents."""
     from app import db
-    from app.runloop import RunLoop
 
     log = db.RunLog(task.db_path)
+    run_id = None
     try:
         run_id, status = _find_or_create_run(log, task)
-        if status == "finished":
-            return _outcome(run_id, task, "finished", _run_step(log, run_id))
-        checkpoint_dir = Path(task.checkpoint_root) / f"run-{run_id}"
-        config = run_config(task.config, task.condition, task.index)
-        loop = RunLoop(config, checkpoint_dir=checkpoint_dir, resume=_has_checkpoint(checkpoint_dir))
-        _forget_after(log, run_id, loop.t)
-        log.update_run(run_id, pid=os.getpid(), checkpoint=str(checkpoint_dir))
-        log.set_status(run_id, "running")
-        return _outcome(run_id, task, _drive(loop, log, run_id, task), loop.t)
+        if status != "finished":
+            status = _resume_and_drive(log, run_id, task)
+        return _outcome(run_id, task, status, _run_step(log, run_id))
+    except Exception as error:
+        if run_id is None:
+            raise
+        log.set_status(run_id, "failed", error=_describe(error))
+        return _outcome(run_id, task, "failed", _run_step(log, run_id))
     finally:
         log.close()
 
 
-def _drive(loop, log, run_id: int, task: AgentTask) -> str:
-    """Run the loop, logging metrics and evaluations; the run's final status."""
-    def on_progress(snapshot: dict) -> None:
-        log.log_metrics(run_id, snapshot)
-        log.update_run(run_id, step=int(snapshot["step"]))
+def _resume_and_drive(log, run_id: int, task: AgentTask) -> str:
+    """Build the loop from the run's latest checkpoint (if any), run it; its final status."""
+    from app.runloop import RunLoop
+    from app.worker import Watch
 
-    def on_evaluation(step: int, result) -> None:
-        log.log_evaluation(run_id, step, result)
-
+    checkpoint_dir = Path(task.checkpoint_root) / f"run-{run_id}"
+    config = run_config(task.config, task.condition, task.index)
+    loop = RunLoop(config, checkpoint_dir=checkpoint_dir, resume=_has_checkpoint(checkpoint_dir))
     try:
-        loop.run(should_stop=_should_stop, on_progress=on_progress,
-                 progress_every=task.log_every, on_evaluation=on_evaluation)
-    except Exception as error:
-        log.set_status(run_id, "failed", error=f"{type(error).__name__}: {error}")
-        raise
+        _forget_after(log, run_id, loop.t)
+        log.update_run(run_id, pid=os.getpid(), checkpoint=str(checkpoint_dir), step=loop.t)
+        log.set_status(run_id, "running")
+
+        def on_progress(snapshot: dict) -> None:
+            log.log_metrics(run_id, snapshot)
+            log.update_run(run_id, step=int(snapshot["step"]))  # flushes the metrics row too
+
+        if loop.t > 0:
+            on_progress(loop.snapshot())
+        loop.run(should_stop=Watch(_STOP, _PARENT), on_progress=on_progress,
+                 progress_every=math.gcd(task.log_every, task.config.evaluate_every),
+                 on_evaluation=lambda step, result: log.log_evaluation(run_id, step, result))
+        status = "finished" if loop.t >= config.steps else "interrupted"
+        log.update_run(run_id, step=loop.t)
+        log.set_status(run_id, status)
+        return status
     finally:
         loop.close()
-    finished = loop.t >= run_config(task.config, task.condition, task.index).steps
-    log.update_run(run_id, step=loop.t)
-    log.set_status(run_id, "finished" if finished else "interrupted")
-    return "finished" if finished else "interrupted"
+
+
+def _describe(error: BaseException) -> str:
+    text = "".join(traceback.format_exception(error))
+    return f"{type(error).__name__}: {error}\n\n{text[-4000:]}"
 
 
 def _find_or_create_run(log, task: AgentTask) -> tuple[int, str]:
@@ -348,16 +366,9 @@ def _find_or_create_run(log, task: AgentTask) -> tuple[int, str]:
     if rows:
         return int(rows[0]["id"]), rows[0]["status"]
     config = run_config(task.config, task.condition, task.index)
-    run_id = log.create_run(_config_dict(config), name=task.run_name, study_id=task.study_id,
+    run_id = log.create_run(config.to_dict(), name=task.run_name, study_id=task.study_id,
                             condition=task.condition, steps=config.steps)
     return run_id, "created"
-
-
-def _config_dict(config) -> dict:
-    data = dataclasses.asdict(config)
-    data["params"] = config.params.to_dict()
-    data["hidden"] = list(config.hidden)
-    return data
 
 
 def _has_checkpoint(directory: Path) -> bool:

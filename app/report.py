@@ -15,6 +15,7 @@ import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -192,18 +193,23 @@ CSV_COLUMNS = ("study_id", "condition", "agent", "run_id", "seed", "step", "abso
 
 
 def write_csv(data: dict[str, ConditionData], path: Path, study_id: int) -> Path:
-    """One row per agent and evaluation point, empty where the agent has not got there."""
+    """Write :func:`csv_rows` to ``path``."""
     with path.open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(CSV_COLUMNS)
-        for condition, d in data.items():
-            for agent, run in enumerate(d.runs):
-                for column, step in enumerate(d.steps):
-                    # ``agent`` is the row; the agent's number in the study is run["index"].
-                    values = [_cell(d.series[name][agent, column]) for name in SERIES]
-                    writer.writerow([study_id, condition, run["index"], run["id"], run["seed"], step,
-                                     d.offset + step, *values])
+        csv_rows(data, handle, study_id)
     return path
+
+
+def csv_rows(data: dict[str, ConditionData], handle: TextIO, study_id: int) -> None:
+    """One row per agent and evaluation point, empty where the agent has not got there;
+    ``agent`` is the agent's number in its condition, ``step`` counts from the evaluated phase."""
+    writer = csv.writer(handle)
+    writer.writerow(CSV_COLUMNS)
+    for condition, d in data.items():
+        for row, run in enumerate(d.runs):
+            for column, step in enumerate(d.steps):
+                values = [_cell(d.series[name][row, column]) for name in SERIES]
+                writer.writerow([study_id, condition, run["index"], run["id"], run["seed"],
+                                 step, d.offset + step, *values])
 
 
 def _cell(value: float) -> str:

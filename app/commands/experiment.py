@@ -100,9 +100,11 @@ def _print(args, record, outcomes: list[dict], seconds: float) -> None:
         print(json.dumps({"study_id": record.id, "name": record.name, "seconds": seconds,
                           "runs": outcomes}, indent=2))
         return
-    finished = sum(o["status"] == "finished" for o in outcomes)
-    print(f"study {record.id} ({record.name}): {finished}/{len(outcomes)} agents finished "
-          f"in {seconds:.0f} s; report: qlap report {record.id}")
+    counts = {s: sum(o["status"] == s for o in outcomes) for s in ("finished", "failed")}
+    failed = f", {counts['failed']} failed (their errors: GET /api/runs?study_id={record.id})" \
+        if counts["failed"] else ""
+    print(f"study {record.id} ({record.name}): {counts['finished']}/{len(outcomes)} agents "
+          f"finished{failed} in {seconds:.0f} s; report: qlap report {record.id}")
 
 
 class ProgressBars:
