@@ -1,0 +1,145 @@
+"""Run one agent headless in the table-top world, with evaluations and checkpoints.
+
+Prints a progress bar (steps/s, DBNs, closed actions) on stderr and a summary at the end
+(``--json`` for machine-readable output).  Examples:
+
+    qlap run --steps 150000 --seed 0 --evaluate-every 10000
+    qlap run --steps 300000 --hidden bang,z_f --reveal-at 150000 --checkpoint-dir runs/t0
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from app.cli import CommandError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--steps", type=int, default=150_000, help="agent steps (150000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of world and agent (0)")
+    parser.add_argument("--hidden", default="", help="comma-separated hidden variables, e.g. bang,z_f")
+    parser.add_argument("--reveal-at", type=int, default=None, help="step after which to reveal them")
+    parser.add_argument("--evaluate-every", type=int, default=10_000,
+                        help="steps between evaluations; 0 for none (10000)")
+    parser.add_argument("--episodes", type=int, default=100, help="episodes per evaluation (100)")
+    parser.add_argument("--action-choice", choices=("random", "iac"), default="random")
+    parser.add_argument("--checkpoint-dir", type=Path, default=None,
+                        help="folder for checkpoints (none written without it)")
+    parser.add_argument("--checkpoint-every", type=int, default=10_000)
+    parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint")
+    parser.add_argument("--progress-every", type=int, default=1000)
+    parser.add_argument("--snapshots", type=Path, default=None,
+                        help="write every progress snapshot as a JSON line to this file")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _config(args: argparse.Namespace):
+    from app.runloop import RunConfig, RunConfigError
+
+    hidden = tuple(h.strip() for h in args.hidden.split(",") if h.strip())
+    config = RunConfig(
+        seed=args.seed, steps=args.steps, hidden=hidden, reveal_at=args.reveal_at,
+        action_choice=args.action_choice, evaluate_every=args.evaluate_every or None,
+        evaluation_episodes=args.episodes, checkpoint_every=args.checkpoint_every or None,
+    )
+    try:
+        config.validate()
+    except RunConfigError as error:
+        raise CommandError(str(error)) from error
+    if args.resume and args.checkpoint_dir is None:
+        raise CommandError("--resume needs --checkpoint-dir")
+    return config
+
+
+def _bar(snapshot: dict, steps: int, started: float) -> str:
+    step = snapshot["step"]
+    width = 30
+    done = int(width * step / steps) if steps else width
+    rate = snapshot.get("steps_per_second") or 0.0
+    actions = snapshot["actions"]
+    return (
+        f"\r[{'#' * done}{'.' * (width - done)}] {step}/{steps} {rate:6.0f} steps/s "
+        f"DBNs {snapshot['dbns']:3d} plans {snapshot['plans']:3d} "
+        f"closed {actions['closed']:2d} open {actions['open']:2d} "
+        f"{time.perf_counter() - started:6.0f}s"
+    )
+
+
+def _summary(loop, snapshot: dict, seconds: float) -> dict:
+    structure = loop.agent.structure()
+    return {
+        "step": loop.t,
+        "seconds": round(seconds, 1),
+        "steps_per_second_overall": round(loop.t / seconds, 1) if seconds > 0 else None,
+        "evaluation_seconds": round(loop.evaluation_seconds, 1),
+        "dbns": snapshot["dbns"],
+        "plans": snapshot["plans"],
+        "actions": snapshot["actions"],
+        "bang_action": snapshot["bang_action"],
+        "blocks_replaced": snapshot["blocks_replaced"],
+        "landmarks": snapshot["landmarks"],
+        "non_motor_actions": [
+            {k: a[k] for k in ("name", "status", "rate", "attempts", "plans", "calls")}
+            for a in structure["actions"] if not a["motor"]
+        ],
+        "evaluations": [
+            {k: e[k] for k in ("step", "mean_reward", "stderr", "success_rate",
+                               "baseline_mean_reward", "baseline_stderr", "has_task_action")}
+            for e in loop.evaluations
+        ],
+    }
+
+
+def _print_summary(summary: dict) -> None:
+    print(f"steps {summary['step']} in {summary['seconds']} s "
+          f"({summary['steps_per_second_overall']} steps/s overall, "
+          f"{summary['evaluation_seconds']} s evaluating)")
+    print(f"DBNs {summary['dbns']}, plans {summary['plans']}, actions {summary['actions']}, "
+          f"blocks replaced {summary['blocks_replaced']}")
+    for action in summary["non_motor_actions"]:
+        calls = action["calls"]
+        print(f"  {action['name']:32s} {action['status']:6s} rate {action['rate']:.2f} "
+              f"attempts {action['attempts']:5d} plans {len(action['plans'])} "
+              f"calls expl {calls.get('exploration', 0)} sub {calls.get('subaction', 0)}")
+    for e in summary["evaluations"]:
+        print(f"  eval @{e['step']:7d}: {e['mean_reward']:+.3f} ± {e['stderr']:.3f} "
+              f"(success {e['success_rate']:.2f}; babbling {e['baseline_mean_reward']:+.3f} ± "
+              f"{e['baseline_stderr']:.3f}){'' if e['has_task_action'] else ' [no qa(bang, 1)]'}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from app.runloop import RunLoop
+
+    config = _config(args)
+    started = time.perf_counter()
+    snapshots = open(args.snapshots, "w", encoding="utf-8") if args.snapshots else None
+    last: dict = {}
+
+    def on_progress(snapshot: dict) -> None:
+        last.clear()
+        last.update(snapshot)
+        if snapshots is not None:
+            snapshots.write(json.dumps(snapshot, allow_nan=False) + "\n")
+        if not args.quiet:
+            print(_bar(snapshot, config.steps, started), end="", file=sys.stderr, flush=True)
+
+    with RunLoop(config, checkpoint_dir=args.checkpoint_dir, resume=args.resume) as loop:
+        loop.run(on_progress=on_progress, progress_every=max(1, args.progress_every))
+        if loop.checkpoint_dir is not None and config.checkpoint_every:
+            loop.checkpoint()
+        final = loop.snapshot() if not last or last["step"] != loop.t else last
+        summary = _summary(loop, final, time.perf_counter() - started)
+    if snapshots is not None:
+        snapshots.close()
+    if not args.quiet:
+        print(file=sys.stderr)
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+    else:
+        _print_summary(summary)
+    return 0

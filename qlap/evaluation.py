@@ -1,0 +1,188 @@
+"""The evaluation task: hit the block onto the floor (QLAP.md §9; the paper's §IV-B).
+
+A frozen copy of the agent (it acts but does not learn) is tested on ``episodes`` episodes of at
+most ``max_steps`` steps; each step costs ``-0.01`` and success earns ``+10``, so an episode that
+succeeds at step ``n`` scores ``10 - 0.01 n`` and one that never does scores ``-0.01 max_steps``.
+Every episode resets the world (block and hand at random) with a seed drawn from the
+evaluation's own generator; it ends as soon as the block reaches the floor (``bang``).
+
+The frozen agent calls ``qa(bang, 1)`` again and again; where it has no such action it babbles,
+which is also the random baseline reported beside it.  The baseline depends on the seed only,
+not on the agent, so a caller evaluating the same agent lineage repeatedly may pass the previous
+result's baseline back in (``baseline=``) instead of paying for it again.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from qlap.actions import BANG_ACTION
+from qlap.exploration import start_babble
+from qlap.params import Params
+
+STEP_REWARD = -0.01
+SUCCESS_REWARD = 10.0
+TASK_VARIABLE = "bang"
+
+
+@dataclass(frozen=True)
+class Episodes:
+    """The outcome of a set of episodes: reward and length of each."""
+
+    rewards: tuple[float, ...]
+    steps: tuple[int, ...]
+    successes: int
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.rewards)) if self.rewards else 0.0
+
+    @property
+    def stderr(self) -> float:
+        if len(self.rewards) < 2:
+            return 0.0
+        return float(np.std(self.rewards, ddof=1) / math.sqrt(len(self.rewards)))
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / len(self.rewards) if self.rewards else 0.0
+
+
+@dataclass(frozen=True)
+class EvaluationResult:
+    """An evaluation of an agent at step ``step`` beside the babbling baseline (§9)."""
+
+    step: int
+    episodes: int
+    mean_reward: float
+    stderr: float
+    success_rate: float
+    rewards: tuple[float, ...]
+    steps: tuple[int, ...]
+    baseline_mean_reward: float
+    baseline_stderr: float
+    baseline_success_rate: float
+    baseline_rewards: tuple[float, ...]
+    has_task_action: bool
+    seed: int
+
+    def to_dict(self) -> dict:
+        """A JSON-ready dict."""
+        data = asdict(self)
+        for key in ("rewards", "steps", "baseline_rewards"):
+            data[key] = list(data[key])
+        return data
+
+    @property
+    def baseline(self) -> Episodes:
+        successes = round(self.baseline_success_rate * len(self.baseline_rewards))
+        return Episodes(self.baseline_rewards, (), successes)
+
+
+def episode_reward(success_step: int | None, max_steps: int) -> float:
+    """``10 - 0.01 n`` when the task is done at step ``n``, else ``-0.01 max_steps`` (§9)."""
+    if success_step is None:
+        return STEP_REWARD * max_steps
+    return SUCCESS_REWARD + STEP_REWARD * success_step
+
+
+def task_done(reading: Mapping[str, float]) -> bool:
+    """The block touches the floor: the world's ``bang`` reading is true."""
+    return reading.get(TASK_VARIABLE, 0.0) >= 0.5
+
+
+def run_episodes(
+    policy: Callable[[Mapping[str, float]], Mapping[str, float]],
+    begin: Callable[[], None],
+    world,
+    episode_seeds: Sequence[int],
+    max_steps: int,
+) -> Episodes:
+    """Run ``policy`` for one episode per seed; ``begin`` is called after each reset."""
+    rewards, lengths, successes = [], [], 0
+    for episode_seed in episode_seeds:
+        reading = world.reset(seed=int(episode_seed))
+        begin()
+        done_at = None
+        for n in range(1, max_steps + 1):
+            reading = world.step(policy(reading))
+            if task_done(reading):
+                done_at = n
+                break
+        successes += done_at is not None
+        rewards.append(episode_reward(done_at, max_steps))
+        lengths.append(max_steps if done_at is None else done_at)
+    return Episodes(tuple(rewards), tuple(lengths), successes)
+
+
+class Babbler:
+    """The random baseline: motor babbling as in §8, from its own generator."""
+
+    def __init__(self, motors: Sequence[str], params: Params, seed: int):
+        self.motors = list(motors)
+        self.params = params
+        self.rng = np.random.default_rng(seed)
+        self.t = 0
+        self.babble = None
+
+    def begin(self) -> None:
+        self.babble = None
+
+    def __call__(self, reading: Mapping[str, float]) -> dict[str, float]:
+        self.t += 1
+        if self.babble is None or self.t >= self.babble.until:
+            self.babble = start_babble(self.motors, self.t, self.params, self.rng)
+        return dict(self.babble.commands)
+
+
+def evaluate_babbling(
+    world, episodes: int = 100, max_steps: int = 300, seed: int = 0,
+    params: Params = Params(),
+) -> Episodes:
+    """The babbling baseline alone (§9)."""
+    seeds, policy_seed = _seeds(seed, episodes)
+    motors = [v.name for v in world.variables if v.kind == "motor"]
+    babbler = Babbler(motors, params, policy_seed)
+    return run_episodes(babbler, babbler.begin, world, seeds, max_steps)
+
+
+def evaluate(
+    agent,
+    world,
+    episodes: int = 100,
+    max_steps: int = 300,
+    seed: int = 0,
+    baseline: Episodes | None = None,
+    task: str = BANG_ACTION,
+) -> EvaluationResult:
+    """Evaluate a frozen copy of ``agent`` on ``world`` beside the babbling baseline (§9).
+
+    ``world`` must show ``bang`` (the evaluation world has every variable).  Where the agent
+    has no ``task`` action its episodes *are* babbling, so the baseline is reported for both.
+    """
+    seeds, policy_seed = _seeds(seed, episodes)
+    if baseline is None:
+        baseline = evaluate_babbling(world, episodes, max_steps, seed, agent.params)
+    frozen = agent.frozen(seed=policy_seed, task=task)
+    has_action = frozen.task is not None
+    own = run_episodes(frozen.step, frozen.begin_episode, world, seeds, max_steps) \
+        if has_action else baseline
+    return EvaluationResult(
+        step=int(agent.t), episodes=episodes,
+        mean_reward=own.mean, stderr=own.stderr, success_rate=own.success_rate,
+        rewards=own.rewards, steps=own.steps,
+        baseline_mean_reward=baseline.mean, baseline_stderr=baseline.stderr,
+        baseline_success_rate=baseline.success_rate, baseline_rewards=baseline.rewards,
+        has_task_action=has_action, seed=seed,
+    )
+
+
+def _seeds(seed: int, episodes: int) -> tuple[list[int], int]:
+    """Episode reset seeds and a policy seed, all from the evaluation's own seed."""
+    rng = np.random.default_rng(seed)
+    seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=episodes)]
+    return seeds, int(rng.integers(0, 2**31 - 1))

@@ -1,0 +1,200 @@
+"""The developing agent on small synthetic worlds (QLAP.md §6–8; the paper's Algorithm 1).
+
+The world: a motor ``u`` moves a point ``x`` along [0, 10]; a switch ``light`` is on while the
+point is past the mark at 5.  Landmark learning is switched off (its own tests live with the
+model) so the action layer is tested on a fixed qualitative representation, and the learning
+period and the babbling phase are scaled down.
+"""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from qlap.actions import CLOSED
+from qlap.agent import Agent
+from qlap.events import Event
+from qlap.params import Params
+from qlap.protocol import VariableSpec
+
+U_PLUS = Event("u", 0.0, math.inf)
+X_UP = Event("x'", 0.0, math.inf)
+X_DOWN = Event("x'", -math.inf, 0.0)
+LIGHT_OFF = Event("light", 0.0, 0.0)
+
+FAST = replace(
+    Params(),
+    learning_period=500,
+    babble_only_steps=3000,
+    min_landmark_gain=10.0,             # no context landmarks
+    min_event_landmark_probability=1.1,  # no event landmarks
+)
+
+
+class Line:
+    """A motor moves a point; a switch lights while the point is past a mark."""
+
+    variables = (
+        VariableSpec("u", "motor", -1.0, 1.0),
+        VariableSpec("x", "continuous", 0.0, 10.0),
+        VariableSpec("light", "nominal", 0.0, 1.0, (0.0, 1.0)),
+    )
+
+    def __init__(self, speed: float = 0.3, mark: float = 5.0):
+        self.speed, self.mark = speed, mark
+        self.x, self.u = 2.0, 0.0
+
+    def reset(self, seed=None):
+        self.x, self.u = 2.0, 0.0
+        return self._read()
+
+    def step(self, motors):
+        self.u = float(motors["u"])
+        self.x = min(10.0, max(0.0, self.x + self.speed * self.u))
+        return self._read()
+
+    def reveal(self, names):
+        pass
+
+    def _read(self):
+        return {"u": self.u, "x": self.x, "light": float(self.x > self.mark)}
+
+
+def live(agent: Agent, world: Line, steps: int, reading=None):
+    reading = world.reset() if reading is None else reading
+    for _ in range(steps):
+        reading = world.step(agent.step(reading))
+    return reading
+
+
+@pytest.fixture(scope="module")
+def grown():
+    """One agent after 20 000 steps in the line world (shared: the run takes a few seconds)."""
+    agent = Agent(Line.variables, FAST, seed=1)
+    snapshots = []
+    world = Line()
+    reading = world.reset()
+    for _ in range(40):
+        reading = live(agent, world, 500, reading)
+        snapshots.append(agent.snapshot())
+    return agent, snapshots
+
+
+def test_motor_babbling_only_during_the_first_phase():
+    agent = Agent(Line.variables, FAST, seed=3)
+    live(agent, Line(), 3000)
+    snapshot = agent.snapshot()
+    assert snapshot["calls"]["total"] == {}
+    assert snapshot["babbles"]["total"] > 3000 // 20
+
+
+def test_learns_motor_to_direction_dbn_turns_it_into_a_plan_and_closes_it(grown):
+    agent, _ = grown
+    up = agent.action("qa(x', (0, +∞))")
+    assert up is not None and up.status(agent.params) == CLOSED
+    [plan_id] = up.plans
+    dbn = agent.model.dbns[plan_id]
+    assert (dbn.antecedent, dbn.consequent) == (U_PLUS, X_UP)
+    assert dbn.brel > 0.9 and up.success_rate > 0.85 and up.attempts > 100
+
+
+def test_learns_a_two_level_action_that_calls_the_first_as_subaction(grown):
+    agent, _ = grown
+    off = agent.action("qa(light, 0)")
+    assert off is not None and off.successes >= 5
+    antecedents = {agent.plans[p].antecedent for p in off.plans}
+    assert X_DOWN in antecedents
+    calls = agent.counters.total["qa(x', (-∞, 0))"]
+    assert calls["subaction"] > 0 and calls["exploration"] > 0
+
+
+def test_a_closed_action_keeps_only_its_plans_among_dbns_predicting_its_event(grown):
+    agent, _ = grown
+    for action in agent.actions.values():
+        if not action.motor and action.status(agent.params) == CLOSED:
+            predicting = [d.id for d in agent.model.dbns.values() if d.consequent == action.goal]
+            assert sorted(predicting) == sorted(action.plans)
+
+
+def test_dbns_that_never_become_plans_are_deleted_after_the_deadline():
+    params = replace(FAST, dbn_plan_deadline=3000)
+    agent = Agent(Line.variables, params, seed=1)
+    live(agent, Line(), 12_000)
+    assert agent.deletions["stale"] > 0
+    for dbn in agent.model.dbns.values():
+        assert dbn.id in agent.plans or agent.t - dbn.created_at < 3000
+
+
+def test_snapshot_counts_are_json_ready_and_per_interval(grown):
+    import json
+
+    agent, snapshots = grown
+    last = snapshots[-1]
+    assert json.loads(json.dumps(last, allow_nan=False)) == last
+    assert last["step"] == 20_000
+    assert set(last["actions"]) == {"open", "full", "closed"}
+    assert last["actions"]["closed"] >= 2 and last["motor_actions"] == 3
+    name = "qa(x', (0, +∞))"
+    summed = sum(s["calls"]["interval"].get(name, {}).get("exploration", 0) for s in snapshots)
+    assert summed == last["calls"]["total"][name]["exploration"] > 0
+    assert last["landmarks"] == {"u": [0.0], "x": []}
+    assert isinstance(last["exploration_action"], str) and isinstance(last["plan_stack"], list)
+
+
+def test_structure_lists_actions_plans_and_dbns(grown):
+    agent, _ = grown
+    structure = agent.structure()
+    names = [a["name"] for a in structure["actions"]]
+    assert "qa(u, (0, +∞))" in names and "qa(x', (0, +∞))" in names
+    assert {p["id"] for p in structure["plans"]} == set(agent.plans)
+    assert len(structure["dbns"]) == len(agent.model.dbns)
+
+
+def test_save_and_load_continue_identically(tmp_path):
+    agent = Agent(Line.variables, FAST, seed=5)
+    world = Line()
+    reading = live(agent, world, 7_250)
+    agent.save(tmp_path / "agent")
+    twin = Agent.load(tmp_path / "agent")
+    twin_world = Line()
+    twin_world.x, twin_world.u = world.x, world.u
+    twin_reading = dict(reading)
+    for _ in range(3_000):
+        motors, twin_motors = agent.step(reading), twin.step(twin_reading)
+        assert motors == twin_motors
+        reading, twin_reading = world.step(motors), twin_world.step(twin_motors)
+    a, b = agent.snapshot(), twin.snapshot()
+    assert a == b and a["plans"] > 0
+    assert agent.rng.random() == twin.rng.random()
+
+
+def test_frozen_copy_acts_without_learning(grown):
+    agent, _ = grown
+    before = (agent.t, len(agent.model.dbns), agent.counters.total)
+    frozen = agent.frozen(seed=0, task="qa(light, 0)")
+    assert frozen.task == LIGHT_OFF and frozen.is_frozen
+    world = Line()
+    world.x = 8.0
+    reading = world._read()
+    rates = {g: a.success_rate for g, a in frozen.actions.items()}
+    for _ in range(600):
+        reading = world.step(frozen.step(reading))
+    assert {g: a.success_rate for g, a in frozen.actions.items()} == rates
+    assert frozen.model.pairs.to_state() == agent.model.pairs.to_state()
+    assert frozen.counters.total.get("qa(light, 0)", {}).get("exploration", 0) > 0
+    assert (agent.t, len(agent.model.dbns), agent.counters.total) == before
+
+
+def test_same_seed_same_motors_different_seed_different_motors():
+    def motors(seed):
+        agent, world = Agent(Line.variables, FAST, seed=seed), Line()
+        reading, out = world.reset(), []
+        for _ in range(200):
+            command = agent.step(reading)
+            out.append(command["u"])
+            reading = world.step(command)
+        return np.array(out)
+
+    assert np.array_equal(motors(2), motors(2))
+    assert not np.array_equal(motors(2), motors(3))

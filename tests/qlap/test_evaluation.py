@@ -1,0 +1,95 @@
+"""The evaluation of QLAP.md §9: rewards, the babbling baseline, episode resets."""
+
+import math
+
+import pytest
+
+from qlap.agent import Agent
+from qlap.evaluation import episode_reward, evaluate, evaluate_babbling
+from qlap.params import Params
+from qlap.protocol import VariableSpec
+
+
+class Drop:
+    """The block falls ``fall_at`` steps after each reset whatever the hand does (None: never)."""
+
+    variables = (
+        VariableSpec("u_x", "motor", -1.0, 1.0),
+        VariableSpec("u_y", "motor", -1.0, 1.0),
+        VariableSpec("z_f", "continuous", 0.0, 7.0),
+        VariableSpec("bang", "nominal", 0.0, 1.0, (0.0, 1.0)),
+    )
+
+    def __init__(self, fall_at):
+        self.fall_at = fall_at
+        self.n = 0
+        self.resets: list[int] = []
+        self.steps = 0
+
+    def reset(self, seed=None):
+        self.resets.append(seed)
+        self.n = 0
+        return {"u_x": 0.0, "u_y": 0.0, "z_f": 7.0, "bang": 0.0}
+
+    def step(self, motors):
+        self.n += 1
+        self.steps += 1
+        fallen = self.fall_at is not None and self.n >= self.fall_at
+        return {"u_x": motors["u_x"], "u_y": motors["u_y"], "z_f": 0.0 if fallen else 7.0,
+                "bang": float(fallen)}
+
+    def reveal(self, names):
+        pass
+
+
+def test_episode_reward_literals():
+    assert episode_reward(None, 300) == pytest.approx(-3.0)
+    assert episode_reward(37, 300) == pytest.approx(9.63)
+
+
+def test_never_achieved_scores_minus_three():
+    world = Drop(None)
+    result = evaluate(Agent(Drop.variables, seed=0), world, episodes=4, max_steps=300, seed=1)
+    assert result.rewards == pytest.approx((-3.0,) * 4)
+    assert result.mean_reward == pytest.approx(-3.0) and result.stderr == 0.0
+    assert result.success_rate == 0.0 and not result.has_task_action
+    assert result.baseline_mean_reward == pytest.approx(-3.0)
+    assert world.steps == 4 * 300  # no task action: the agent's episodes are the baseline
+
+
+def test_achieved_at_step_n_scores_ten_minus_a_hundredth_of_n():
+    world = Drop(37)
+    result = evaluate(Agent(Drop.variables, seed=0), world, episodes=3, seed=2)
+    assert result.rewards == pytest.approx((9.63, 9.63, 9.63))
+    assert result.steps == (37, 37, 37) and result.success_rate == 1.0
+    assert world.steps == 3 * 37  # episodes end as soon as the block reaches the floor
+
+
+def test_episodes_reset_from_the_evaluations_own_seed():
+    first, second, other = Drop(None), Drop(None), Drop(None)
+    evaluate_babbling(first, episodes=5, max_steps=3, seed=7)
+    evaluate_babbling(second, episodes=5, max_steps=3, seed=7)
+    evaluate_babbling(other, episodes=5, max_steps=3, seed=8)
+    assert first.resets == second.resets != other.resets
+    assert len(set(first.resets)) == 5
+
+
+def test_result_is_json_ready_and_reusable_as_baseline():
+    import json
+
+    world = Drop(None)
+    result = evaluate(Agent(Drop.variables, seed=0), world, episodes=2, max_steps=10, seed=3)
+    data = result.to_dict()
+    assert json.loads(json.dumps(data, allow_nan=False)) == data
+    assert math.isclose(data["mean_reward"], -0.1)
+    again = evaluate(Agent(Drop.variables, seed=0), world, episodes=2, max_steps=10, seed=3,
+                     baseline=result.baseline)
+    assert again.baseline_rewards == result.baseline_rewards
+    assert world.steps == 2 * 10  # the second evaluation paid for nothing
+
+
+def test_frozen_agent_does_not_learn_during_evaluation():
+    agent = Agent(Drop.variables, Params(), seed=0)
+    before = agent.model.to_state()[0]["pairs"]
+    evaluate(agent, Drop(20), episodes=2, max_steps=50, seed=0)
+    assert agent.model.to_state()[0]["pairs"] == before and agent.t == 0
