@@ -9,10 +9,11 @@ transaction (:meth:`RunLog.flush`).  Readers open a connection per request
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sqlite3
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -38,8 +39,8 @@ SCHEMA: dict[str, dict[str, Any]] = {
             "run_id": int, "step": int, "wall_time": float, "dbns": int, "plans": int,
             "actions_open": int, "actions_full": int, "actions_closed": int,
             "landmarks_total": int, "landmarks": str, "calls": str, "calls_total": str,
-            "exploration_action": str, "plan_stack": str, "steps_per_second": float,
-            "blocks_replaced": int,
+            "bang_calls": int, "bang_calls_total": int, "exploration_action": str,
+            "plan_stack": str, "steps_per_second": float, "blocks_replaced": int,
         },
         "pk": ("run_id", "step"),
     },
@@ -83,6 +84,26 @@ class RunNotFound(LookupError):
         self.run_id = run_id
 
 
+class _Database(sqlite_utils.Database):
+    """Outermost transactions start with ``BEGIN IMMEDIATE``: a deferred one that reads first
+    (sqlite-utils reads the table's columns before an insert) fails at once with "database is
+    locked" when another process wrote in between, instead of waiting its busy timeout."""
+
+    @contextlib.contextmanager
+    def atomic(self):
+        if self.conn.in_transaction:
+            with super().atomic():
+                yield self
+            return
+        self.conn.execute("BEGIN IMMEDIATE")
+        try:
+            yield self
+        except BaseException:
+            self.conn.rollback()
+            raise
+        self.conn.execute("COMMIT")
+
+
 def connect(path: str | Path, readonly: bool = False) -> sqlite_utils.Database:
     """Open the log at ``path`` in WAL mode, creating it and its tables when writable."""
     path = Path(path)
@@ -90,7 +111,7 @@ def connect(path: str | Path, readonly: bool = False) -> sqlite_utils.Database:
         path.parent.mkdir(parents=True, exist_ok=True)
     conn = sqlite3.connect(str(path), timeout=30.0, check_same_thread=False)
     conn.execute("PRAGMA busy_timeout = 30000")
-    db = sqlite_utils.Database(conn, execute_plugins=False)
+    db = _Database(conn, execute_plugins=False)
     if not readonly:
         db.enable_wal()
         db.execute("PRAGMA synchronous = NORMAL")
@@ -143,6 +164,8 @@ def metrics_row(run_id: int, snapshot: Mapping[str, Any]) -> dict[str, Any]:
         "landmarks": _dumps(landmarks),
         "calls": _dumps(calls),
         "calls_total": _dumps(calls_total or {}),
+        "bang_calls": _interval_total(snapshot.get("bang_calls"))[0],
+        "bang_calls_total": _interval_total(snapshot.get("bang_calls"))[1],
         "exploration_action": _text(snapshot.get("exploration_action")),
         "plan_stack": _dumps([str(item) for item in snapshot.get("plan_stack") or []]),
         "steps_per_second": snapshot.get("steps_per_second"),
@@ -156,6 +179,12 @@ def _count(value: Any) -> int:
     if isinstance(value, int | float):
         return int(value)
     return len(value)
+
+
+def _interval_total(value: Any) -> tuple[int | None, int | None]:
+    if isinstance(value, Mapping):
+        return value.get("interval"), value.get("total")
+    return (None, None) if value is None else (int(value), None)
 
 
 def _text(value: Any) -> str | None:

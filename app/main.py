@@ -23,12 +23,16 @@ from fastapi.staticfiles import StaticFiles
 
 from app.db import RunNotFound
 from app.manager import RunLimitReached, RunManager, RunNotActive, RunStillActive
+from app.runloop import RunConfigError
 from app.settings import Settings
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
 ROUTERS = ("app.api.runs", "app.api.metrics", "app.api.structure", "app.api.studies")
-ERROR_STATUS = {RunNotFound: 404, RunNotActive: 409, RunStillActive: 409, RunLimitReached: 429}
+ERROR_STATUS = {
+    RunNotFound: 404, RunNotActive: 409, RunStillActive: 409, RunLimitReached: 429,
+    RunConfigError: 422,
+}
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

@@ -9,7 +9,6 @@ no orphans.  Routers call it; they never touch processes.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import threading
 from dataclasses import dataclass
@@ -95,12 +94,17 @@ class RunManager:
 
     def start(self, config: RunConfig, name: str | None = None, study_id: int | None = None,
               condition: str | None = None) -> int:
-        """Create a run and spawn its worker; :class:`RunLimitReached` beyond the limit."""
+        """Create a run and spawn its worker.
+
+        :class:`app.runloop.RunConfigError` for a bad config, :class:`RunLimitReached` beyond
+        the concurrent-run limit.
+        """
+        config.validate()
         with self._lock:
             self.reap()
             if len(self._workers) >= self.settings.max_runs:
                 raise RunLimitReached(self.settings.max_runs)
-            run_id = self.log.create_run(_config_dict(config), name=name, study_id=study_id,
+            run_id = self.log.create_run(config.to_dict(), name=name, study_id=study_id,
                                          condition=condition, steps=config.steps)
             spec = WorkerSpec(
                 run_id=run_id, db_path=str(self.settings.db_path), config=config,
@@ -186,11 +190,3 @@ class RunManager:
         while not self._closing.wait(REAP_EVERY):
             self.reap()
 
-
-def _config_dict(config: RunConfig) -> dict[str, Any]:
-    data = dataclasses.asdict(config)
-    params = getattr(config, "params", None)
-    if params is not None and hasattr(params, "to_dict"):
-        data["params"] = params.to_dict()
-    data["hidden"] = list(config.hidden)
-    return data

@@ -42,6 +42,10 @@ class Settings:
     stop_timeout: float = 10.0
     """Seconds a stopping worker gets before it is terminated (``QLAP_STOP_TIMEOUT``)."""
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "db_path", Path(self.db_path))
+        object.__setattr__(self, "data_dir", Path(self.data_dir))
+
     @property
     def checkpoint_root(self) -> Path:
         """Folder under which each run keeps its checkpoints."""

@@ -138,12 +138,16 @@ class View:
             self.server = None  # type: ignore[assignment]
 
 
+def _exploring(action: str | None) -> str:
+    return "motor babble" if action in (None, "babble", "none") else action
+
+
 def focus_text(focus: Mapping[str, Any]) -> str:
     """Markdown for the text panel: step, exploration action, plan stack."""
     stack = [str(item) for item in focus.get("plan_stack") or []]
     lines = [
         f"**step** {focus.get('step', 0):,}",
-        f"**exploring** {focus.get('exploration_action') or 'motor babble'}",
+        f"**exploring** {_exploring(focus.get('exploration_action'))}",
         "**plan stack** " + (" → ".join(stack) if stack else "(empty: babbling)"),
     ]
     return "\n\n".join(lines)

@@ -157,8 +157,8 @@ def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch
             view.update(loop.world, _last_reading(loop), _focus(loop))
         return watch()
 
-    def on_evaluation(result: Any) -> None:
-        log.log_evaluation(spec.run_id, _step_of(result, loop), result)
+    def on_evaluation(step: int, result: Any) -> None:
+        log.log_evaluation(spec.run_id, step, result)
 
     def on_checkpoint(path: Any) -> None:
         log.update_run(spec.run_id, checkpoint=str(path))
@@ -170,13 +170,23 @@ def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch
         on_evaluation=on_evaluation,
         on_checkpoint=on_checkpoint,
     )
-    if watch.reason is None:
-        _final_progress(loop, recorder)
-        return "finished"
     _final_progress(loop, recorder)
+    if watch.reason is None:
+        return "finished"
     if watch.reason == "stopped":
         _final_checkpoint(spec, loop, log)
     return watch.reason
+
+
+def _final_checkpoint(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> None:
+    """Checkpoint a stopped run; a failure is logged as its error but the run stays stopped."""
+    try:
+        path = loop.checkpoint()
+    except Exception as error:  # the log already holds every step; say why no checkpoint
+        log.update_run(spec.run_id, error=f"final checkpoint failed: {_describe(error)}")
+        return
+    if path is not None:
+        log.update_run(spec.run_id, checkpoint=str(path))
 
 
 def _final_progress(loop: RunLoop, recorder: Recorder) -> None:
@@ -185,31 +195,16 @@ def _final_progress(loop: RunLoop, recorder: Recorder) -> None:
         recorder.progress(loop, snapshot)
 
 
-def _final_checkpoint(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> None:
-    if spec.checkpoint_dir is None:
-        return
-    path = Path(spec.checkpoint_dir) / f"step-{loop.t}"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    loop.agent.save(path)
-    log.update_run(spec.run_id, checkpoint=str(path))
-
-
 def _last_reading(loop: RunLoop) -> Mapping[str, float] | None:
-    return getattr(loop, "reading", None)
+    return loop.reading
 
 
 def _focus(loop: RunLoop) -> dict[str, Any]:
-    agent = loop.agent
     return {
         "step": loop.t,
-        "exploration_action": getattr(agent, "exploration_action", None),
-        "plan_stack": getattr(agent, "plan_stack", None) or [],
+        "exploration_action": loop.agent.exploration_action,
+        "plan_stack": loop.agent.plan_stack,
     }
-
-
-def _step_of(result: Any, loop: RunLoop) -> int:
-    step = result.get("step") if isinstance(result, Mapping) else getattr(result, "step", None)
-    return int(step if step is not None else loop.t)
 
 
 def _describe(error: BaseException) -> str:

@@ -1,0 +1,147 @@
+"""The REST API on real workers (app/api/, app/manager.py): lifecycle, metrics, every error."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+
+
+def start(client, **config):
+    response = client.post("/api/runs", json=config)
+    assert response.status_code == 201, response.text
+    return response.json()
+
+
+def status_of(client, run_id):
+    return client.get(f"/api/runs/{run_id}").json()["status"]
+
+
+def test_start_list_metrics_grow_stop_delete(client, wait_for):
+    run = start(client, name="first", seed=4, steps=10_000_000, evaluate_every=None)
+    assert (run["name"], run["status"], run["steps"]) == ("first", "created", 10_000_000)
+    assert run["config"]["seed"] == 4
+    assert run["config"]["evaluate_every"] is None
+    assert [r["id"] for r in client.get("/api/runs").json()] == [run["id"]]
+
+    wait_for(lambda: status_of(client, run["id"]) == "running")
+    first = wait_for(lambda: client.get(f"/api/runs/{run['id']}/metrics").json())
+    last_step = first[-1]["step"]
+    later = wait_for(lambda: client.get(f"/api/runs/{run['id']}/metrics",
+                                        params={"since": last_step}).json())
+    assert all(row["step"] > last_step for row in later)
+    assert later[0]["step"] % 200 == 0
+
+    started = time.monotonic()
+    stopped = client.post(f"/api/runs/{run['id']}/stop")
+    assert stopped.status_code == 200
+    assert stopped.json()["status"] == "stopped", stopped.json()["error"]
+    assert time.monotonic() - started < 2.0
+    body = stopped.json()
+    assert body["checkpoint"].endswith(f"step-{body['step']}")
+    assert body["viser_url"] is None
+
+    again = client.post(f"/api/runs/{run['id']}/stop")
+    assert again.status_code == 409
+    assert again.json() == {"detail": f"run {run['id']} is stopped, not running"}
+
+    assert client.delete(f"/api/runs/{run['id']}").status_code == 204
+    assert client.get(f"/api/runs/{run['id']}").status_code == 404
+
+
+def test_finished_run_exports_and_structure(client, wait_for):
+    run = start(client, steps=2400, evaluate_every=None)
+    wait_for(lambda: status_of(client, run["id"]) == "finished")
+    metrics = client.get(f"/api/runs/{run['id']}/metrics").json()
+    assert [row["step"] for row in metrics] == list(range(200, 2401, 200))
+    assert metrics[-1]["dbns"] >= 1
+
+    csv = client.get(f"/api/runs/{run['id']}/export.csv")
+    assert csv.headers["content-type"].startswith("text/csv")
+    lines = csv.text.strip().splitlines()
+    assert lines[0].startswith("run_id,step,wall_time,dbns,plans")
+    assert len(lines) == 13
+
+    export = client.get(f"/api/runs/{run['id']}/export.json").json()
+    assert set(export) == {"run", "metrics", "evaluations", "landmark_changes",
+                           "action_changes", "structure"}
+    assert export["run"]["status"] == "finished"
+    assert len(export["metrics"]) == 12
+
+    landmarks = client.get(f"/api/runs/{run['id']}/landmarks").json()
+    assert landmarks["step"] == 2400
+    assert landmarks["landmarks"]["u_x"] == [0.0]
+    assert {c["variable"] for c in landmarks["changes"]} >= {"u_x", "u_y"}
+    actions = client.get(f"/api/runs/{run['id']}/actions").json()
+    assert "qa(u_x, 0)" in {a["name"] for a in actions["actions"]}
+    dbns = client.get(f"/api/runs/{run['id']}/dbns").json()
+    assert len(dbns["dbns"]) == metrics[-1]["dbns"]
+
+    events = client.get(f"/api/runs/{run['id']}/events", params={"since": 2000})
+    assert events.headers["content-type"].startswith("text/event-stream")
+    blocks = [b for b in events.text.split("\n\n") if b.strip()]
+    assert blocks[0].startswith("id: 2400\nevent: metrics\ndata: ")
+    assert [row["step"] for row in json.loads(blocks[0].split("data: ", 1)[1])] == [2200, 2400]
+    assert blocks[-1].startswith("event: run\n")
+
+
+@pytest.mark.parametrize("path", [
+    "/api/runs/999", "/api/runs/999/metrics", "/api/runs/999/evaluations",
+    "/api/runs/999/landmarks", "/api/runs/999/actions", "/api/runs/999/dbns",
+    "/api/runs/999/export.csv", "/api/runs/999/export.json", "/api/runs/999/events",
+])
+def test_unknown_run_is_404(client, path):
+    response = client.get(path)
+    assert response.status_code == 404
+    assert response.json() == {"detail": "run 999 not found"}
+
+
+def test_stop_and_delete_of_unknown_run_are_404(client):
+    assert client.post("/api/runs/999/stop").status_code == 404
+    assert client.delete("/api/runs/999").status_code == 404
+
+
+@pytest.mark.parametrize(("config", "field", "words"), [
+    ({"steps": -5}, "steps", "greater than 0"),
+    ({"steps": "many"}, "steps", "valid integer"),
+    ({"seed": -1}, "seed", "greater than or equal to 0"),
+    ({"hidden": ["bang", "nose"]}, "hidden", "unknown variable(s) nose"),
+    ({"hidden": "bang"}, "hidden", "valid list"),
+    ({"action_choice": "greedy"}, "action_choice", "'random' or 'iac'"),
+    ({"evaluate_every": 0}, "evaluate_every", "greater than 0"),
+    ({"colour": "red"}, "colour", "Extra inputs are not permitted"),
+])
+def test_bad_config_is_422_naming_the_field(client, config, field, words):
+    response = client.post("/api/runs", json=config)
+    assert response.status_code == 422
+    body = response.json()
+    assert body["message"].startswith(f"{field}: ")
+    assert words in body["message"]
+    assert body["detail"][0]["loc"][-1] == field
+    assert client.get("/api/runs").json() == []
+
+
+def test_bad_query_is_422(client):
+    response = client.get("/api/runs/1/metrics", params={"since": "soon"})
+    assert response.status_code == 422
+    assert response.json()["message"].startswith("query.since: ")
+
+
+def test_beyond_the_run_limit_is_429_and_running_run_cannot_be_deleted(client, wait_for):
+    first = start(client, steps=10_000_000, evaluate_every=None)
+    second = start(client, steps=10_000_000, evaluate_every=None)
+    third = client.post("/api/runs", json={"steps": 100})
+    assert third.status_code == 429
+    assert third.json() == {"detail": "2 run(s) already going, the most allowed (QLAP_MAX_RUNS)"}
+    deleted = client.delete(f"/api/runs/{first['id']}")
+    assert deleted.status_code == 409
+    assert "stop it before deleting it" in deleted.json()["detail"]
+    halted = client.post(f"/api/runs/{second['id']}/stop").json()
+    assert halted["status"] == "stopped", halted["error"]
+    assert start(client, steps=100, evaluate_every=None)["status"] == "created"
+
+
+def test_variables_lists_the_hideable_sensors(client):
+    assert client.get("/api/variables").json() == {"hideable": [
+        "h_x", "h_y", "x_rl", "x_lr", "y_tb", "z_f", "bang", "e_l", "e_r", "e_t"]}

@@ -1,0 +1,167 @@
+"""Worker processes (app/worker.py) and their manager (app/manager.py): every way a run ends."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+
+from app import db as runlog
+from app.db import RunLog
+from app.manager import RunManager, pid_alive
+from app.runloop import RunConfig
+from app.worker import WorkerSpec, start_worker
+
+LONG = RunConfig(steps=10_000_000, evaluate_every=None)
+
+
+def new_run(path, config=LONG):
+    log = RunLog(path)
+    run_id = log.create_run(config.to_dict())
+    log.close()
+    return run_id
+
+
+def run_row(path, run_id):
+    database = runlog.connect(path, readonly=True)
+    try:
+        return runlog.get_run(database, run_id)
+    finally:
+        database.close()
+
+
+def test_stop_event_ends_the_run_with_a_checkpoint_and_a_flushed_log(tmp_path, wait_for):
+    path = tmp_path / "qlap.db"
+    run_id = new_run(path)
+    spec = WorkerSpec(run_id, str(path), LONG, checkpoint_dir=str(tmp_path / "ck"),
+                      log_every=1000, view=True, parent_pid=os.getpid())
+    process, stop_event = start_worker(spec)
+    wait_for(lambda: run_row(path, run_id)["step"] >= 12_000)
+    running = run_row(path, run_id)
+    assert running["status"] == "running"
+    assert running["pid"] == process.pid
+    assert running["viser_port"] > 0
+    started = time.monotonic()
+    stop_event.set()
+    process.join(10)
+    assert time.monotonic() - started < 2.0
+    assert process.exitcode == 0
+    row = run_row(path, run_id)
+    assert row["status"] == "stopped"
+    assert row["error"] is None
+    assert row["checkpoint"] == str(tmp_path / "ck" / f"step-{row['step']}")
+    assert (tmp_path / "ck" / f"step-{row['step']}.json").exists()
+    database = runlog.connect(path, readonly=True)
+    steps = [m["step"] for m in runlog.metrics(database, run_id)]
+    assert steps[-1] == row["step"]
+    assert steps[:3] == [1000, 2000, 3000]
+
+
+def test_step_budget_ends_the_run_finished(tmp_path):
+    path = tmp_path / "qlap.db"
+    config = RunConfig(steps=1500, evaluate_every=None)
+    run_id = new_run(path, config)
+    process, _ = start_worker(WorkerSpec(run_id, str(path), config, log_every=500, view=False))
+    process.join(60)
+    row = run_row(path, run_id)
+    assert (row["status"], row["step"], process.exitcode) == ("finished", 1500, 0)
+    database = runlog.connect(path, readonly=True)
+    assert [m["step"] for m in runlog.metrics(database, run_id)] == [500, 1000, 1500]
+
+
+def test_a_crash_marks_the_run_failed_with_its_error(tmp_path):
+    path = tmp_path / "qlap.db"
+    config = RunConfig(steps=100, hidden=("nose",), evaluate_every=None)
+    run_id = new_run(path, config)
+    process, _ = start_worker(WorkerSpec(run_id, str(path), config, view=False))
+    process.join(60)
+    row = run_row(path, run_id)
+    assert row["status"] == "failed"
+    assert "nose" in row["error"].splitlines()[0]
+    assert "Traceback" in row["error"]
+
+
+def test_worker_exits_when_its_parent_dies(tmp_path, wait_for):
+    path = tmp_path / "qlap.db"
+    run_id = new_run(path)
+    parent = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+        import os, time
+        from app.runloop import RunConfig
+        from app.worker import WorkerSpec, start_worker
+        if __name__ == "__main__":
+            spec = WorkerSpec({run_id}, {str(path)!r}, RunConfig(steps=10_000_000,
+                              evaluate_every=None), view=False, parent_pid=os.getpid())
+            process, _ = start_worker(spec)
+            time.sleep(120)
+    """)])
+    try:
+        wait_for(lambda: run_row(path, run_id)["status"] == "running", timeout=60)
+        worker_pid = run_row(path, run_id)["pid"]
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(10)
+        wait_for(lambda: not pid_alive(worker_pid), timeout=10)
+    finally:
+        parent.kill()
+    assert run_row(path, run_id)["status"] == "interrupted"
+
+
+def test_reader_polling_while_a_worker_writes_sees_no_lock_errors(tmp_path, wait_for):
+    path = tmp_path / "qlap.db"
+    run_id = new_run(path)
+    process, stop_event = start_worker(WorkerSpec(run_id, str(path), LONG, log_every=50,
+                                                  view=False))
+    reader = sqlite3.connect(str(path), timeout=0)
+    counts = []
+    try:
+        wait_for(lambda: run_row(path, run_id)["status"] == "running", timeout=60)
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:
+            counts.append(reader.execute(
+                "select count(*) from metrics where run_id = ?", [run_id]).fetchone()[0])
+            reader.execute("select * from landmark_changes where run_id = ?", [run_id]).fetchall()
+    finally:
+        stop_event.set()
+        process.join(10)
+    assert len(counts) > 100
+    assert counts == sorted(counts)
+    assert counts[-1] > counts[0]
+
+
+def test_manager_marks_a_killed_worker_failed(app_settings, wait_for):
+    manager = RunManager(app_settings)
+    try:
+        run_id = manager.start(LONG)
+        wait_for(lambda: run_row(app_settings.db_path, run_id)["status"] == "running")
+        os.kill(run_row(app_settings.db_path, run_id)["pid"], signal.SIGKILL)
+        wait_for(lambda: run_row(app_settings.db_path, run_id)["status"] == "failed", timeout=5)
+        assert run_row(app_settings.db_path, run_id)["error"] == (
+            "the worker process died (exit code -9)")
+        assert manager.active() == []
+    finally:
+        manager.shutdown()
+
+
+def test_manager_start_marks_runs_of_dead_processes_interrupted(app_settings):
+    log = RunLog(app_settings.db_path)
+    orphan = log.create_run(LONG.to_dict())
+    log.update_run(orphan, status="running", pid=2**22 + 12345)
+    log.close()
+    manager = RunManager(app_settings)
+    manager.shutdown()
+    row = run_row(app_settings.db_path, orphan)
+    assert row["status"] == "interrupted"
+    assert manager.interrupted == [orphan]
+
+
+def test_shutdown_stops_every_worker(app_settings, wait_for):
+    manager = RunManager(app_settings)
+    ids = [manager.start(LONG), manager.start(LONG)]
+    wait_for(lambda: all(run_row(app_settings.db_path, i)["status"] == "running" for i in ids))
+    pids = [run_row(app_settings.db_path, i)["pid"] for i in ids]
+    manager.shutdown()
+    assert [pid_alive(pid) for pid in pids] == [False, False]
+    assert [run_row(app_settings.db_path, i)["status"] for i in ids] == ["stopped", "stopped"]
