@@ -9,7 +9,10 @@ let timer = null;
 async function getJSON(url, options) {
   const response = await fetch(url, options);
   const body = await response.json().catch(() => ({}));
-  if (!response.ok) throw new Error(body.detail || body.message || response.statusText);
+  if (!response.ok) {
+    const detail = typeof body.detail === "string" ? body.detail : body.message;
+    throw new Error(detail || response.statusText);
+  }
   return body;
 }
 

@@ -92,7 +92,7 @@ def create_study(body: StudyCreate, settings: SettingsDep) -> Study:
             evaluate_every=body.evaluate_every, episodes=body.episodes, seed=body.seed,
             checkpoint_every=body.checkpoint_every)
     except experiment.StudyError as error:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(error)) from None
+        raise HTTPException(422, str(error)) from None
     try:
         record = experiment.open_study(settings.db_path, config, body.name)
     except experiment.StudyError as error:
@@ -106,10 +106,13 @@ def start_process(settings: Settings, study_id: int, workers: int) -> subprocess
     folder = Path(settings.data_dir) / "studies"
     folder.mkdir(parents=True, exist_ok=True)
     command = [sys.executable, "-m", "app.cli", "experiment", "--resume", str(study_id),
-               "--db", str(settings.db_path), "--workers", str(workers), "--no-progress"]
+               "--workers", str(workers), "--no-progress"]
+    environment = {**os.environ, "QLAP_DB": str(settings.db_path),
+                   "QLAP_DATA": str(settings.data_dir), "QLAP_LOG_EVERY": str(settings.log_every)}
     with (folder / f"study-{study_id}.log").open("ab") as output:
         return subprocess.Popen(command, stdout=output, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+                                stdin=subprocess.DEVNULL, env=environment,
+                                start_new_session=True)
 
 
 @router.get("/studies", response_model=list[Study])

@@ -1,0 +1,169 @@
+"""The experiment through the CLI (app/experiment.py, `qlap experiment`, `qlap report`): a tiny
+study lands in the log, its report agrees with the log, the same seed gives the same numbers,
+and a study killed midway resumes to the same result (QLAP.md §9; issue 6, "Tests")."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from app import db, study
+from app.cli import main
+from app.experiment import StudyConfig, agent_seed, run_config
+
+TINY = ["--agents", "2", "--steps", "3000", "--evaluate-every", "1000", "--checkpoint-every",
+        "500", "--episodes", "2", "--workers", "2", "--seed", "7", "--no-progress"]
+
+
+def run_cli(db_path: Path, *extra: str) -> int:
+    return main(["experiment", *TINY, "--db", str(db_path), *extra])
+
+
+def numbers(db_path: Path, name: str) -> dict:
+    """What a study computed, per (condition, agent): evaluations and learning metrics."""
+    log = db.connect(db_path, readonly=True)
+    out = {}
+    for run in log.query("select r.id, r.name, r.condition from runs r join studies s "
+                         "on r.study_id = s.id where s.name = ?", [name]):
+        key = (run["condition"], run["name"].rsplit("/", 1)[-1])
+        out[key] = {
+            "evaluations": [tuple(r.values()) for r in log.query(
+                "select step, mean_reward, success_rate, baseline_mean_reward from evaluations "
+                "where run_id = ? order by step", [run["id"]])],
+            "metrics": [tuple(r.values()) for r in log.query(
+                "select step, dbns, plans, actions_open, actions_closed, landmarks_total, "
+                "landmarks, calls_total from metrics where run_id = ? order by step",
+                [run["id"]])],
+        }
+    log.close()
+    return out
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """One uninterrupted tiny study: 2 + 2 agents, 3000 steps a phase, 2 episodes."""
+    db_path = tmp_path_factory.mktemp("study") / "qlap.db"
+    assert run_cli(db_path, "--name", "tiny") == 0
+    return db_path
+
+
+def test_agents_get_distinct_seeds_derived_from_the_study_seed():
+    seeds = {agent_seed(7, c, i) for c in ("transfer", "non-transfer") for i in range(20)}
+    assert len(seeds) == 40
+    assert agent_seed(7, "transfer", 3) == agent_seed(7, "transfer", 3)
+    assert agent_seed(7, "transfer", 3) != agent_seed(8, "transfer", 3)
+
+
+def test_conditions_are_the_papers():
+    config = StudyConfig(steps=150_000)
+    plain, transfer = run_config(config, "non-transfer", 0), run_config(config, "transfer", 0)
+    assert (plain.steps, plain.hidden, plain.reveal_at) == (150_000, (), None)
+    assert (transfer.steps, transfer.hidden, transfer.reveal_at) == (300_000, ("bang", "z_f"), 150_000)
+    assert transfer.evaluate_after == 150_000 and plain.evaluate_after == 0
+
+
+def test_tiny_study_lands_in_the_log(tiny):
+    record = study.find_study(tiny, "tiny")
+    assert record.status == "finished"
+    log = db.connect(tiny, readonly=True)
+    runs = db.list_runs(log, record.id)
+    assert sorted((r["condition"], r["status"], r["step"]) for r in runs) == [
+        ("non-transfer", "finished", 3000)] * 2 + [("transfer", "finished", 6000)] * 2
+    steps = {r["condition"]: [e["step"] for e in db.rows_of(log, "evaluations", r["id"])]
+             for r in runs}
+    log.close()
+    # The transfer condition is evaluated over its second phase only.
+    assert steps == {"non-transfer": [1000, 2000, 3000], "transfer": [4000, 5000, 6000]}
+
+
+def test_report_files_agree_with_the_log(tiny, tmp_path, capsys):
+    out = tmp_path / "report"
+    assert main(["report", "tiny", "--db", str(tiny), "--out", str(out), "--no-png"]) == 0
+    assert "| condition | agents | area under reward curve" in capsys.readouterr().out
+    for name in ("fig3_reward.html", "fig4_bang_calls.html", "fig5_hand_block_calls.html",
+                 "fig6_dbns.html", "agents.csv", "summary.md"):
+        assert (out / name).stat().st_size > 0
+    rows = list(csv.DictReader((out / "agents.csv").open()))
+    assert len(rows) == 12
+    log = db.connect(tiny, readonly=True)
+    for row in rows:
+        evaluation = next(log.query("select mean_reward from evaluations where run_id = ? and "
+                                    "step = ?", [int(row["run_id"]), int(row["absolute_step"])]))
+        metric = next(log.query("select dbns from metrics where run_id = ? and step = ?",
+                                [int(row["run_id"]), int(row["absolute_step"])]))
+        assert float(row["reward"]) == evaluation["mean_reward"]
+        assert float(row["dbns"]) == metric["dbns"]
+    log.close()
+
+
+def test_the_same_seed_reproduces_the_same_numbers(tiny):
+    assert run_cli(tiny, "--name", "again") == 0
+    first, second = numbers(tiny, "tiny"), numbers(tiny, "again")
+    assert len(first) == 4 and first == second
+    # ... and the agents, with seeds of their own, differ from each other.
+    assert first[("non-transfer", "0")]["metrics"] != first[("non-transfer", "1")]["metrics"]
+
+
+def test_a_killed_study_resumes_to_the_same_result(tiny):
+    command = [sys.executable, "-m", "app.cli", "experiment", *TINY, "--db", str(tiny),
+               "--name", "killed"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    progressed = _wait_for(lambda: _max_step(tiny, "killed") >= 1500, timeout=120)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert progressed, "the study never got going"
+    _wait_for(lambda: not _live_workers(tiny, "killed"), timeout=30)
+    record = study.find_study(tiny, "killed")
+    unfinished = [r for r in _runs(tiny, record.id) if r["status"] != "finished"]
+    assert unfinished, "the study finished before it was killed; make TINY longer"
+    assert run_cli(tiny, "--name", "killed") == 0
+    assert study.find_study(tiny, "killed").status == "finished"
+    assert numbers(tiny, "killed") == numbers(tiny, "tiny")
+
+
+def test_a_name_taken_by_another_config_is_refused(tiny, capsys):
+    assert main(["experiment", *TINY, "--db", str(tiny), "--name", "tiny", "--agents", "3"]) == 2
+    assert "exists with another config" in capsys.readouterr().err
+
+
+def _wait_for(condition, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def _runs(db_path: Path, study_id: int) -> list[dict]:
+    log = db.connect(db_path, readonly=True)
+    try:
+        return db.list_runs(log, study_id)
+    finally:
+        log.close()
+
+
+def _max_step(db_path: Path, name: str) -> int:
+    try:
+        record = study.find_study(db_path, name)
+    except study.StudyNotFound:
+        return 0
+    return max((r["step"] or 0 for r in _runs(db_path, record.id)), default=0)
+
+
+def _live_workers(db_path: Path, name: str) -> list[int]:
+    record = study.find_study(db_path, name)
+    alive = []
+    for run in _runs(db_path, record.id):
+        if run["pid"] and run["status"] == "running":
+            try:
+                os.kill(run["pid"], 0)
+                alive.append(run["pid"])
+            except ProcessLookupError:
+                pass
+    return alive
