@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import time
 import traceback
 from collections.abc import Mapping
@@ -42,10 +43,6 @@ class WorkerSpec:
     view: bool = True
     view_fps: float = 30.0
     parent_pid: int | None = None
-
-
-class ParentDied(Exception):
-    """The process that started this worker is gone."""
 
 
 class Watch:
@@ -222,6 +219,13 @@ def _close(view: Any, loop: Any, log: RunLog) -> None:
     log.close()
 
 
+def worker_main(spec: WorkerSpec, stop_event: Event) -> None:
+    """A spawned worker's entry point: Ctrl-C reaches the whole process group, but only the
+    parent decides when a run stops (it sets the stop event), so the worker ignores SIGINT."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    run_worker(spec, stop_event)
+
+
 def start_worker(
     spec: WorkerSpec, context: BaseContext | None = None
 ) -> tuple[BaseProcess, Event]:
@@ -229,7 +233,7 @@ def start_worker(
     context = context or multiprocessing.get_context("spawn")
     stop_event = context.Event()
     process = context.Process(
-        target=run_worker, args=(spec, stop_event), name=f"qlap-run-{spec.run_id}", daemon=True
+        target=worker_main, args=(spec, stop_event), name=f"qlap-run-{spec.run_id}", daemon=True
     )
     process.start()
     return process, stop_event

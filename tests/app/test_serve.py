@@ -1,0 +1,67 @@
+"""``qlap serve`` as a user runs it: URLs printed, Ctrl-C stops everything, no orphans."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+
+from app import db as runlog
+from app.manager import pid_alive
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def read_lines_until(process, marker: str, timeout: float) -> list[str]:
+    lines: list[str] = []
+    done = threading.Event()
+
+    def reader() -> None:
+        for line in process.stdout:
+            lines.append(line)
+            if marker in line:
+                done.set()
+
+    threading.Thread(target=reader, daemon=True).start()
+    assert done.wait(timeout), "".join(lines)
+    return lines
+
+
+def test_serve_prints_urls_and_ctrl_c_leaves_no_orphans_with_a_live_stream_open(tmp_path):
+    port = free_port()
+    env = {**os.environ, "QLAP_LOG_EVERY": "200", "PYTHONUNBUFFERED": "1"}
+    server = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "serve", "--port", str(port),
+         "--db", str(tmp_path / "qlap.db"), "--steps", "10000000"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+        start_new_session=True,
+    )
+    try:
+        lines = read_lines_until(server, "3D view:", timeout=90)
+        assert f"QLAP dashboard: http://127.0.0.1:{port}/\n" in lines
+        view_line = next(line for line in lines if "3D view:" in line)
+        assert view_line.startswith("run 1 3D view: http://127.0.0.1:")
+        stream = urllib.request.urlopen(f"http://127.0.0.1:{port}/api/runs/1/events", timeout=30)
+        first_events = [stream.readline() for _ in range(4)]
+        assert any(line.startswith(b"event: ") for line in first_events), first_events
+        database = runlog.connect(tmp_path / "qlap.db", readonly=True)
+        worker_pid = runlog.get_run(database, 1)["pid"]
+        started = time.monotonic()
+        os.killpg(server.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+        server.wait(20)
+        took = time.monotonic() - started
+    finally:
+        if server.poll() is None:
+            os.killpg(server.pid, signal.SIGKILL)
+    assert took < 10, f"the server took {took:.1f} s to stop"
+    assert not pid_alive(worker_pid)
+    assert runlog.get_run(database, 1)["status"] == "stopped"
