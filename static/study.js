@@ -28,10 +28,11 @@ function traces(figure) {
 
 function draw(figure) {
   const layout = {
-    title: { text: figure.title, font: { size: 13 } }, uirevision: figure.key,
+    title: { text: figure.title, font: { size: 13 }, x: 0.01, xanchor: "left", y: 0.98 },
+    uirevision: figure.key,
     xaxis: { title: { text: "steps (transfer: after the variables appear)" } },
-    yaxis: { title: { text: figure.y_label } }, margin: { t: 40, r: 10, b: 45, l: 55 },
-    legend: { orientation: "h", y: -0.25 },
+    yaxis: { title: { text: figure.y_label } }, margin: { t: 50, r: 10, b: 110, l: 55 },
+    legend: { orientation: "h", y: -0.3, yanchor: "top" },
   };
   Plotly.react(figure.key, traces(figure), layout, { displaylogo: false, responsive: true });
 }
