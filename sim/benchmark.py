@@ -52,7 +52,9 @@ def _physics_only_rate(world: World, commands: list[tuple[float, float]]) -> flo
     return len(commands) / (time.perf_counter() - start)
 
 
-def measure_world(steps: int = 20_000, seed: int = 0, substeps: int = DEFAULT_SUBSTEPS) -> WorldBenchmark:
+def measure_world(
+    steps: int = 20_000, seed: int = 0, substeps: int = DEFAULT_SUBSTEPS
+) -> WorldBenchmark:
     """Step a fresh world ``steps`` times with held random motors and time it."""
     if steps < 1:
         raise ValueError(f"steps must be at least 1; got {steps}")

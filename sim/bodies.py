@@ -18,7 +18,6 @@ from sim.dimensions import (
     BLOCK_MASS,
     FRICTION_BLOCK,
     FRICTION_HAND,
-    FRICTION_TABLE,
     HAND_HEIGHT,
     HAND_MAX_FORCE,
     HAND_SIZE,
@@ -117,8 +116,8 @@ def create_hand(client: int, position_xy: tuple[float, float]) -> int:
     return hand
 
 
-def create_block(client: int, length: float, position: Vector3) -> tuple[int, int]:
-    """A block of the given length resting upright at ``position``; returns (body, shape)."""
+def create_block(client: int, length: float, position: Vector3) -> int:
+    """A block of the given length resting upright at ``position``."""
     shape = p.createCollisionShape(
         p.GEOM_BOX, halfExtents=_half(block_size(length)), physicsClientId=client
     )
@@ -129,7 +128,7 @@ def create_block(client: int, length: float, position: Vector3) -> tuple[int, in
         body, -1, lateralFriction=FRICTION_BLOCK,
         activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING, physicsClientId=client,
     )
-    return body, shape
+    return body
 
 
 def remove_block(client: int, body: int) -> None:

@@ -88,7 +88,9 @@ def parse_motors(motors: Mapping[str, float] | Sequence[float]) -> tuple[float, 
     else:
         values = np.asarray(motors, dtype=float)
         if values.shape != (2,):
-            raise ValueError(f"motor commands must have shape (2,) for (u_x, u_y); got {values.shape}")
+            raise ValueError(
+                f"motor commands must have shape (2,) for (u_x, u_y); got {values.shape}"
+            )
     u_x, u_y = float(values[0]), float(values[1])
     if not (math.isfinite(u_x) and math.isfinite(u_y)):
         raise ValueError(f"motor commands must be finite; got u_x={u_x}, u_y={u_y}")
@@ -98,7 +100,9 @@ def parse_motors(motors: Mapping[str, float] | Sequence[float]) -> tuple[float, 
 def _limited_velocity(command: float, position: float, reach: tuple[float, float]) -> float:
     """Target velocity for a command, slowed so the hand stops at its reach within one step."""
     velocity = HAND_MAX_SPEED * command
-    return min((reach[1] - position) / STEP_SECONDS, max((reach[0] - position) / STEP_SECONDS, velocity))
+    slowest = (reach[0] - position) / STEP_SECONDS
+    fastest = (reach[1] - position) / STEP_SECONDS
+    return min(fastest, max(slowest, velocity))
 
 
 class World:
@@ -203,7 +207,7 @@ class World:
             remove_block(client, self._block)
         self.block_length, position = random_block(self._rng, hand_x, hand_y)
         self._block_half = tuple(extent / 2 for extent in block_size(self.block_length))
-        self._block, _ = create_block(client, self.block_length, position)
+        self._block = create_block(client, self.block_length, position)
         self._block_pose: Pose = (position, IDENTITY_XYZW)
         self._steps_out_of_reach = 0
         self.scene_version += 1
@@ -248,7 +252,8 @@ class World:
         # The reach limits hold to rounding (≈1e-15); clamping keeps readings inside the ranges.
         self._hand_x = hand_x = min(REACH_X[1], max(REACH_X[0], joint_x[0]))
         self._hand_y = hand_y = min(REACH_Y[1], max(REACH_Y[0], joint_y[0]))
-        self._block_pose = pose = p.getBasePositionAndOrientation(self._block, physicsClientId=client)
+        pose = p.getBasePositionAndOrientation(self._block, physicsClientId=client)
+        self._block_pose = pose
         low, high = box_extent(pose[0], pose[1], self._block_half)
         x_rl, x_lr, y_tb, z_f, e_l, e_r, e_t = relations(hand_x, hand_y, low, high)
         self._bang = bang = z_f < BANG_HEIGHT
