@@ -56,7 +56,7 @@ class Driver:
         self.go_to(self.world.hand_position()[0], NEAR_LANE)
 
     def approach(self, side: str) -> None:
-        """Put the hand 0.6 units off the block's ``left``, ``right`` or ``near`` side, facing it."""
+        """Put the hand 0.6 units off the block's ``left``, ``right`` or ``near`` side."""
         self.to_near_lane()
         low, high = self.block_bounds()
         centre_y = (low[1] + high[1]) / 2
@@ -71,7 +71,7 @@ class Driver:
             self.go_to((low[0] + high[0]) / 2, NEAR_LANE)
 
     def push_until_bang(self, u_x: float, u_y: float, max_steps: int) -> int:
-        """Push at ``(u_x, u_y)`` until ``bang``; return the steps taken (AssertionError if none)."""
+        """Push at ``(u_x, u_y)`` until ``bang``; return the steps taken."""
         for steps in range(1, max_steps + 1):
             self.readings.append(self.world.step((u_x, u_y)))
             if self.world.block_on_floor:

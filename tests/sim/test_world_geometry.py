@@ -7,6 +7,8 @@ import itertools
 import numpy as np
 import pybullet as p
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim.geometry import box_extent, relations
 from sim.world import World
@@ -59,3 +61,27 @@ def test_readings_equal_the_geometry_of_the_poses_while_babbling() -> None:
             tipped += abs(orientation[3]) < 0.999
         assert world.blocks_replaced >= 1
     assert checked > 2500 and tipped > 0
+
+
+@given(
+    angles=st.tuples(*[st.floats(-np.pi, np.pi)] * 3),
+    half=st.tuples(*[st.floats(0.1, 2.0)] * 3),
+    centre=st.tuples(*[st.floats(-5.0, 5.0)] * 3),
+)
+@settings(max_examples=200, deadline=None)
+def test_box_extent_is_the_range_of_the_corners(angles, half, centre) -> None:
+    orientation = p.getQuaternionFromEuler(angles)
+    corners = _corners(centre, orientation, tuple(2 * h for h in half))
+    low, high = box_extent(centre, orientation, half)
+    assert low == pytest.approx(tuple(corners.min(axis=0)), abs=1e-9)
+    assert high == pytest.approx(tuple(corners.max(axis=0)), abs=1e-9)
+
+
+@given(hand_x=st.floats(-6.5, 6.5), shift=st.floats(0.0, 3.0))
+def test_moving_the_hand_right_raises_x_rl_and_x_lr_by_as_much(hand_x, shift) -> None:
+    low, high = (0.0, 1.0, 7.0), (2.0, 2.0, 8.0)
+    before = relations(hand_x, 0.0, low, high)
+    after = relations(hand_x + shift, 0.0, low, high)
+    assert after[0] - before[0] == pytest.approx(shift)
+    assert after[1] - before[1] == pytest.approx(shift)
+    assert after[2:] == before[2:]
