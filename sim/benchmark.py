@@ -44,9 +44,12 @@ def _physics_only_rate(world: World, commands: list[tuple[float, float]]) -> flo
     start = time.perf_counter()
     for u_x, u_y in commands:
         p.setJointMotorControlArray(
-            hand, HAND_JOINTS, p.VELOCITY_CONTROL,
+            hand,
+            HAND_JOINTS,
+            p.VELOCITY_CONTROL,
             targetVelocities=[HAND_MAX_SPEED * u_x, HAND_MAX_SPEED * u_y],
-            forces=[HAND_MAX_FORCE] * 2, physicsClientId=client,
+            forces=[HAND_MAX_FORCE] * 2,
+            physicsClientId=client,
         )
         p.stepSimulation(physicsClientId=client)
     return len(commands) / (time.perf_counter() - start)

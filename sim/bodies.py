@@ -110,8 +110,12 @@ def create_hand(client: int, position_xy: tuple[float, float]) -> int:
     p.changeDynamics(hand, HAND_JOINTS[1], lateralFriction=FRICTION_HAND, physicsClientId=client)
     # A velocity motor with zero target holds the hand still until the first command.
     p.setJointMotorControlArray(
-        hand, HAND_JOINTS, p.VELOCITY_CONTROL, targetVelocities=[0.0, 0.0],
-        forces=[HAND_MAX_FORCE] * 2, physicsClientId=client,
+        hand,
+        HAND_JOINTS,
+        p.VELOCITY_CONTROL,
+        targetVelocities=[0.0, 0.0],
+        forces=[HAND_MAX_FORCE] * 2,
+        physicsClientId=client,
     )
     return hand
 
@@ -125,8 +129,11 @@ def create_block(client: int, length: float, position: Vector3) -> int:
     # Sleeping stops the solver's slow creep of a resting block (about 1e-6 units a step, with a
     # slow spin); the hand's contact wakes it.
     p.changeDynamics(
-        body, -1, lateralFriction=FRICTION_BLOCK,
-        activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING, physicsClientId=client,
+        body,
+        -1,
+        lateralFriction=FRICTION_BLOCK,
+        activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING,
+        physicsClientId=client,
     )
     return body
 

@@ -57,6 +57,4 @@ def boxes_overlap(
     low_a: Vector3, high_a: Vector3, low_b: Vector3, high_b: Vector3, gap: float = 0.0
 ) -> bool:
     """Whether two axis-aligned boxes come closer than ``gap`` in every axis (i.e. overlap)."""
-    return all(
-        low_a[i] < high_b[i] + gap and low_b[i] < high_a[i] + gap for i in range(3)
-    )
+    return all(low_a[i] < high_b[i] + gap and low_b[i] < high_a[i] + gap for i in range(3))

@@ -47,19 +47,23 @@ def hand_bounds(hand_x: float, hand_y: float) -> tuple[Vector3, Vector3]:
     )
 
 
-def random_block(
-    rng: np.random.Generator, hand_x: float, hand_y: float
-) -> tuple[float, Vector3]:
+def random_block(rng: np.random.Generator, hand_x: float, hand_y: float) -> tuple[float, Vector3]:
     """``(length, centre)`` of a new block on the table, clear of the hand at (hand_x, hand_y)."""
     length = float(rng.uniform(*BLOCK_LENGTH_RANGE))
     hand_low, hand_high = hand_bounds(hand_x, hand_y)
     half = (length / 2, BLOCK_DEPTH / 2, BLOCK_HEIGHT / 2)
     for _ in range(MAX_PLACEMENT_TRIES):
         centre = (
-            float(rng.uniform(TABLE_X[0] + PLACEMENT_MARGIN + half[0],
-                              TABLE_X[1] - PLACEMENT_MARGIN - half[0])),
-            float(rng.uniform(TABLE_Y[0] + PLACEMENT_MARGIN + half[1],
-                              TABLE_Y[1] - PLACEMENT_MARGIN - half[1])),
+            float(
+                rng.uniform(
+                    TABLE_X[0] + PLACEMENT_MARGIN + half[0], TABLE_X[1] - PLACEMENT_MARGIN - half[0]
+                )
+            ),
+            float(
+                rng.uniform(
+                    TABLE_Y[0] + PLACEMENT_MARGIN + half[1], TABLE_Y[1] - PLACEMENT_MARGIN - half[1]
+                )
+            ),
             TABLE_HEIGHT + half[2],
         )
         low = tuple(c - h for c, h in zip(centre, half, strict=True))

@@ -262,9 +262,18 @@ class World:
         else:
             self._steps_out_of_reach += 1
         reading = {
-            "u_x": self._command[0], "u_y": self._command[1], "h_x": hand_x, "h_y": hand_y,
-            "x_rl": x_rl, "x_lr": x_lr, "y_tb": y_tb, "z_f": z_f, "bang": 1.0 if bang else 0.0,
-            "e_l": e_l, "e_r": e_r, "e_t": e_t,
+            "u_x": self._command[0],
+            "u_y": self._command[1],
+            "h_x": hand_x,
+            "h_y": hand_y,
+            "x_rl": x_rl,
+            "x_lr": x_lr,
+            "y_tb": y_tb,
+            "z_f": z_f,
+            "bang": 1.0 if bang else 0.0,
+            "e_l": e_l,
+            "e_r": e_r,
+            "e_t": e_t,
         }
         if self._all_visible:
             return reading
@@ -315,6 +324,4 @@ class World:
             "block": block_size(self.block_length),
             "hand": (HAND_SIZE,) * 3,
         }
-        return [
-            Body(name, "box", sizes[name], COLOURS[name], *poses[name]) for name in sizes
-        ]
+        return [Body(name, "box", sizes[name], COLOURS[name], *poses[name]) for name in sizes]

@@ -64,7 +64,8 @@ def drive(steps: int, seed: int, hidden: tuple[str, ...], every: int) -> dict[st
         seconds = time.perf_counter() - start
         return {
             "variables": [
-                {"name": v.name, "kind": v.kind, "low": v.low, "high": v.high} for v in world.variables
+                {"name": v.name, "kind": v.kind, "low": v.low, "high": v.high}
+                for v in world.variables
             ],
             "readings": rows,
             "steps": steps,

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import pybullet as p
 import pytest
 
-import pybullet as p
 from sim.geometry import boxes_overlap
 from sim.placement import hand_bounds, in_reach
 
@@ -48,6 +48,7 @@ def test_bang_is_seen_even_when_hidden_and_the_block_is_still_replaced() -> None
     from sim.world import World
 
     from .conftest import Driver  # noqa: TID252 - the fixture module of this folder
+
     with World(seed=3, hidden=("bang", "z_f")) as world:
         world.reset()
         driver = Driver(world)

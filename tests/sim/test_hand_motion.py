@@ -15,8 +15,13 @@ def test_full_command_moves_the_hand_a_quarter_unit_a_step(driver) -> None:
 
 @pytest.mark.parametrize(
     ("u_x", "u_y", "dx", "dy"),
-    [(0.5, 0.0, 0.125, 0.0), (-1.0, 0.0, -0.25, 0.0), (0.0, 1.0, 0.0, 0.25),
-     (0.0, -0.4, 0.0, -0.1), (1.0, -0.5, 0.25, -0.125)],
+    [
+        (0.5, 0.0, 0.125, 0.0),
+        (-1.0, 0.0, -0.25, 0.0),
+        (0.0, 1.0, 0.0, 0.25),
+        (0.0, -0.4, 0.0, -0.1),
+        (1.0, -0.5, 0.25, -0.125),
+    ],
 )
 def test_hand_moves_in_the_commanded_direction_at_the_commanded_speed(
     driver, u_x, u_y, dx, dy

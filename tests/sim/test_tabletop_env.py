@@ -25,7 +25,8 @@ def test_spaces_follow_the_variable_names() -> None:
     assert names == ("u_x", "u_y", "h_x", "h_y", "x_rl", "x_lr", "y_tb", "e_l", "e_r", "e_t")
     assert env.action_space.shape == (2,)
     assert (env.action_space.low.tolist(), env.action_space.high.tolist()) == (
-        [-1.0, -1.0], [1.0, 1.0]
+        [-1.0, -1.0],
+        [1.0, 1.0],
     )
     observation, info = env.reset(seed=3)
     assert observation.shape == (10,) and observation.dtype == np.float32

@@ -11,7 +11,18 @@ def test_world_prints_a_table_every_k_steps_and_a_summary(capsys) -> None:
     assert main(["world", "--steps", "60", "--every", "20", "--seed", "1"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0].split() == [
-        "step", "u_x", "u_y", "h_x", "h_y", "x_rl", "x_lr", "y_tb", "z_f", "bang", "e_l", "e_r",
+        "step",
+        "u_x",
+        "u_y",
+        "h_x",
+        "h_y",
+        "x_rl",
+        "x_lr",
+        "y_tb",
+        "z_f",
+        "bang",
+        "e_l",
+        "e_r",
         "e_t",
     ]
     assert [line.split()[0] for line in lines[1:5]] == ["0", "20", "40", "60"]

@@ -17,8 +17,9 @@ def test_scene_lists_every_body_as_a_box_with_its_size() -> None:
         assert bodies["table"].position == (0.0, 2.5, 6.75)
         assert bodies["block"].size == (world.block_length, 1.0, 1.0)
         assert bodies["hand"].size == pytest.approx((0.8, 0.8, 0.8))
-        assert all(len(b.rgba) == 4 and 0.0 <= min(b.rgba) <= max(b.rgba) <= 1.0
-                   for b in bodies.values())
+        assert all(
+            len(b.rgba) == 4 and 0.0 <= min(b.rgba) <= max(b.rgba) <= 1.0 for b in bodies.values()
+        )
         assert bodies["block"].orientation_xyzw == (0.0, 0.0, 0.0, 1.0)
 
 
