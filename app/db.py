@@ -39,7 +39,8 @@ SCHEMA: dict[str, dict[str, Any]] = {
             "run_id": int, "step": int, "wall_time": float, "dbns": int, "plans": int,
             "actions_open": int, "actions_full": int, "actions_closed": int,
             "landmarks_total": int, "landmarks": str, "calls": str, "calls_total": str,
-            "bang_calls": int, "bang_calls_total": int, "exploration_action": str,
+            "bang_action": int, "bang_calls": int, "bang_calls_total": int,
+            "exploration_action": str,
             "plan_stack": str, "steps_per_second": float, "blocks_replaced": int,
         },
         "pk": ("run_id", "step"),
@@ -127,6 +128,10 @@ def ensure_schema(db: sqlite_utils.Database) -> None:
                 spec["columns"], pk=spec["pk"], not_null=spec.get("not_null"),
                 defaults=spec.get("defaults"), if_not_exists=True,
             )
+            existing = db[name].columns_dict
+            for column, kind in spec["columns"].items():
+                if column not in existing:  # a log written by an older version
+                    db[name].add_column(column, kind)
         for table, columns in INDEXES:
             db[table].create_index(columns, if_not_exists=True)
         db["runs"].create_index(["study_id"], if_not_exists=True)
@@ -164,6 +169,7 @@ def metrics_row(run_id: int, snapshot: Mapping[str, Any]) -> dict[str, Any]:
         "landmarks": _dumps(landmarks),
         "calls": _dumps(calls),
         "calls_total": _dumps(calls_total or {}),
+        "bang_action": None if "bang_action" not in snapshot else int(bool(snapshot["bang_action"])),
         "bang_calls": _interval_total(snapshot.get("bang_calls"))[0],
         "bang_calls_total": _interval_total(snapshot.get("bang_calls"))[1],
         "exploration_action": _text(snapshot.get("exploration_action")),

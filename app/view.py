@@ -4,7 +4,7 @@ A viser server bound to 127.0.0.1 on a free port (read back with ``get_port()``:
 to another port when one is busy) mirrors the world's bodies.  The worker calls
 :meth:`View.update` every step; it returns at once unless a frame is due, so the view sends at
 most ``fps`` frames a second of wall time and never slows learning.  Colours show the state:
-the block turns red while ``bang`` holds, the hand is green while a plan runs and grey while it
+the block turns yellow while ``bang`` holds, the hand is green while a plan runs and grey while it
 babbles.  A text panel shows the step, the exploration action and the plan stack.  The share
 button is hidden: the page works offline.
 
@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import viser
 
-BANG_COLOUR = (220, 40, 40)
+BANG_COLOUR = (250, 200, 20)
 PLAN_COLOUR = (40, 170, 80)
 BABBLE_COLOUR = (140, 140, 150)
 TEXT_EVERY = 0.5
@@ -67,8 +67,8 @@ class View:
         self._colours: dict[str, tuple[int, int, int]] = {}
         self.server.gui.configure_theme(show_share_button=False)
         self.server.scene.set_up_direction("+z")
-        self.server.initial_camera.position = (0.0, -11.0, 15.0)
-        self.server.initial_camera.look_at = (0.0, 2.5, 7.0)
+        self.server.initial_camera.position = (0.0, -7.5, 13.0)
+        self.server.initial_camera.look_at = (0.0, 2.0, 7.0)
         self._text = self.server.gui.add_markdown("starting …")
         self._build(world)
 

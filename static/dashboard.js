@@ -206,12 +206,21 @@ function selectedRun() {
 function layout(title, extra = {}) {
   return {
     title: { text: title, font: { size: 14 } },
-    margin: { l: 50, r: 10, t: 34, b: 40 },
-    xaxis: { title: { text: "step" } },
-    legend: { orientation: "h", y: -0.2 },
+    margin: { l: 55, r: 10, t: 34, b: 70 },
+    xaxis: { title: { text: "step", standoff: 4 } },
+    legend: { orientation: "h", y: -0.32 },
     uirevision: `run-${state.selected}`,
     ...extra,
   };
+}
+
+function emptyNote(text) {
+  return { annotations: [{ text, xref: "paper", yref: "paper", x: 0.5, y: 0.5,
+    showarrow: false, font: { color: "#5b6474", size: 13 } }] };
+}
+
+function hasPoints(traces) {
+  return traces.some((trace) => trace.x.length > 0);
 }
 
 function draw() {
@@ -228,7 +237,8 @@ function draw() {
     layout("Landmark positions (latest)", { xaxis: { title: { text: "value" } }, showlegend: false }),
     PLOT_CONFIG);
   drawCalls(rows, steps);
-  drawOverlay("chart-bang", "calls of qa(bang, true) per interval", bangCalls, "calls");
+  drawOverlay("chart-bang", "calls of qa(bang, true) per interval", bangCalls, "calls",
+    "qa(bang, true) does not exist yet");
   drawRewards();
   drawOverlay("chart-speed", "Steps per second", (m) => m.steps_per_second, "steps/s");
 }
@@ -281,15 +291,17 @@ function runName(runId) {
   return run ? runLabel(run) : `#${runId}`;
 }
 
-function drawOverlay(id, title, value, yTitle) {
+function drawOverlay(id, title, value, yTitle, missing = null) {
   const traces = overlayIds().map((runId, index) => {
-    const rows = state.data.get(runId)?.metrics || [];
+    const rows = (state.data.get(runId)?.metrics || []).filter((row) => value(row) !== null);
     return {
       x: rows.map((row) => row.step), y: rows.map(value), name: runName(runId),
       mode: "lines", line: { color: COLOURS[index % COLOURS.length] },
     };
   });
-  Plotly.react(id, traces, layout(title, { yaxis: { title: { text: yTitle } } }), PLOT_CONFIG);
+  const note = !hasPoints(traces) ? emptyNote(missing || "no data yet") : {};
+  Plotly.react(id, traces, layout(title, { yaxis: { title: { text: yTitle } }, ...note }),
+    PLOT_CONFIG);
 }
 
 function actionTraces(rows, steps) {
@@ -350,14 +362,9 @@ function drawCalls(rows, steps) {
     { yaxis: { title: { text: "calls per interval" } } }), PLOT_CONFIG);
 }
 
-function bangAction(calls) {
-  return Object.keys(calls || {}).find((name) => /bang/.test(name) && /(1|true)/.test(name));
-}
-
 function bangCalls(row) {
-  const name = bangAction(row.calls);
-  if (!name) return 0;
-  return (row.calls[name].exploration || 0) + (row.calls[name].subaction || 0);
+  // null until the action qa(bang, true) exists: nothing to plot before then.
+  return row.bang_action ? row.bang_calls : null;
 }
 
 function drawRewards() {
@@ -376,8 +383,12 @@ function drawRewards() {
       mode: "lines", line: { color: colour, dash: "dash" },
     });
   });
-  Plotly.react("chart-reward", traces,
-    layout("Evaluation reward (mean ± s.e.)", { yaxis: { title: { text: "reward" } } }), PLOT_CONFIG);
+  const run = selectedRun();
+  const never = run && !run.config?.evaluate_every;
+  const note = hasPoints(traces) ? {} : emptyNote(never ? "this run is not evaluated"
+    : `first evaluation at step ${(run?.config?.evaluate_every || 0).toLocaleString()}`);
+  Plotly.react("chart-reward", traces, layout("Evaluation reward (mean ± s.e.)",
+    { yaxis: { title: { text: "reward" } }, ...note }), PLOT_CONFIG);
 }
 
 document.getElementById("calls-action").addEventListener("change", (event) => {

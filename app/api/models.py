@@ -76,6 +76,9 @@ class Metric(BaseModel):
     landmarks: dict[str, list[float]]
     calls: dict[str, dict[str, int]]
     calls_total: dict[str, dict[str, int]]
+    bang_action: int | None = None
+    bang_calls: int | None = None
+    bang_calls_total: int | None = None
     exploration_action: str | None = None
     plan_stack: list[str] = []
     steps_per_second: float | None = None

@@ -162,3 +162,11 @@ def test_reader_sees_no_lock_errors_while_a_writer_commits(tmp_path):
         writer.flush()
     assert seen[-1] == 199
     writer.close()
+
+
+def test_a_log_from_an_older_schema_gains_the_new_columns(tmp_path):
+    old = runlog.connect(tmp_path / "qlap.db")
+    old.execute("alter table metrics drop column bang_action")
+    old.close()
+    database = runlog.connect(tmp_path / "qlap.db")
+    assert "bang_action" in database["metrics"].columns_dict

@@ -50,11 +50,11 @@ def test_frames_are_throttled_to_the_frame_rate(world):
         view.close()
 
 
-def test_block_turns_red_on_bang_and_hand_green_in_a_plan(world):
+def test_block_turns_yellow_on_bang_and_hand_green_in_a_plan(world):
     view = View(world, fps=1000)
     try:
         view.update(world, {"bang": 1.0}, {"plan_stack": ["x_rl→(0, +∞)"]})
-        assert tuple(view._handles["block"].color) == (220, 40, 40)
+        assert tuple(view._handles["block"].color) == (250, 200, 20)
         assert tuple(view._handles["hand"].color) == (40, 170, 80)
     finally:
         view.close()

@@ -1,0 +1,102 @@
+"""The dashboard in a real browser (Debian's Chromium driven by Playwright; no download).
+
+The page loads, a run is started from its form, a chart gains points, the viser iframe
+connects, and a screenshot is saved under ``out/tests/`` (git-ignored) for a person to look at.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+CHROMIUM = Path("/usr/bin/chromium")
+SCREENSHOT_DIR = Path(__file__).resolve().parents[2] / "out" / "tests"
+BROWSER_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed"),
+]
+
+
+@pytest.fixture
+def server(app_settings):
+    import dataclasses
+
+    import uvicorn
+
+    from app.main import create_app
+
+    settings = dataclasses.replace(app_settings, view=True, view_fps=10)
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    app = create_app(settings)
+    uv = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
+                                       timeout_graceful_shutdown=2))
+    thread = threading.Thread(target=uv.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 30
+    while not uv.started:
+        assert time.monotonic() < deadline, "uvicorn did not start"
+        time.sleep(0.05)
+    yield f"http://127.0.0.1:{port}"
+    app.state.begin_closing()
+    uv.should_exit = True
+    thread.join(30)
+
+
+def test_dashboard_starts_a_run_and_shows_it_live(server):
+    from playwright.sync_api import sync_playwright
+
+    SCREENSHOT_DIR.mkdir(parents=True, exist_ok=True)
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=BROWSER_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 1700})
+            errors: list[str] = []
+            page.on("pageerror", lambda error: errors.append(str(error)))
+            page.goto(server + "/")
+            assert page.title() == "QLAP — a developing agent, live"
+            page.wait_for_function("typeof Plotly !== 'undefined'")
+            page.wait_for_selector("#hidden-vars input[value='bang']")
+
+            page.fill("input[name=name]", "from the browser")
+            page.fill("input[name=steps]", "10000000")
+            page.fill("input[name=evaluate_every]", "")
+            page.click("#start-button")
+            page.wait_for_selector("#form-message.ok", timeout=10_000)
+            assert page.inner_text("#form-message") == "started run 1"
+            page.wait_for_selector("#runs tbody tr.selected", timeout=10_000)
+
+            page.wait_for_function(
+                "document.getElementById('chart-dbns').data"
+                " && document.getElementById('chart-dbns').data[0].x.length >= 3",
+                timeout=60_000)
+            page.wait_for_function(
+                "document.getElementById('viser').src.startsWith('http://127.0.0.1:')",
+                timeout=60_000)
+            viser = page.frame_locator("#viser")
+            viser.locator("canvas").first.wait_for(timeout=60_000)
+            time.sleep(2.0)
+
+            status = page.inner_text("#selected-status")
+            assert "updated" in status
+            points_before = page.evaluate("document.getElementById('chart-dbns').data[0].x.length")
+            time.sleep(1.5)
+            points_after = page.evaluate("document.getElementById('chart-dbns').data[0].x.length")
+            assert points_after > points_before, "the chart did not update within 1.5 s"
+            page.screenshot(path=str(SCREENSHOT_DIR / "dashboard.png"), full_page=True)
+
+            page.click("#runs tbody tr.selected button[data-action=stop]")
+            page.wait_for_function(
+                "document.querySelector('#runs tbody tr.selected td:nth-child(3)')"
+                ".textContent === 'stopped'", timeout=15_000)
+            assert errors == []
+        finally:
+            browser.close()
