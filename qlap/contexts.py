@@ -86,3 +86,15 @@ def choose_context_variable(
     best = int(np.argmax(np.where(qualifies, score, -np.inf)))
     return ContextChoice(best, float(entropy_gain[best]), float(reliability_gain[best]),
                          float(new_brel[best]))
+
+
+def potential_reliability(counts: np.ndarray, allowed: np.ndarray, min_count: int) -> float:
+    """The best reliability one more context variable could give (0 without counts, §4–5).
+
+    A context landmark is only needed where no existing distinction already gives this.
+    """
+    if counts.shape[0] == 0 or not allowed.any():
+        return 0.0
+    trials = counts[..., TRIALS][:, allowed]
+    successes = counts[..., SUCCESSES][:, allowed]
+    return float(best_reliability(successes, trials, min_count))
