@@ -121,7 +121,11 @@ def test_a_killed_study_resumes_to_the_same_result(tiny):
     record = study.find_study(tiny, "killed")
     unfinished = [r for r in _runs(tiny, record.id) if r["status"] != "finished"]
     assert unfinished, "the study finished before it was killed; make TINY longer"
+    saved = _checkpoints(tiny.parent, unfinished)
+    assert saved, "no unfinished agent had a checkpoint to resume from"
     assert run_cli(tiny, "--name", "killed") == 0
+    # Resumed, not restarted: the checkpoints written before the kill were not written again.
+    assert {p: _checkpoints(tiny.parent, unfinished)[p] for p in saved} == saved
     assert study.find_study(tiny, "killed").status == "finished"
     assert numbers(tiny, "killed") == numbers(tiny, "tiny")
 
@@ -129,6 +133,12 @@ def test_a_killed_study_resumes_to_the_same_result(tiny):
 def test_a_name_taken_by_another_config_is_refused(tiny, capsys):
     assert main(["experiment", *TINY, "--db", str(tiny), "--name", "tiny", "--agents", "3"]) == 2
     assert "exists with another config" in capsys.readouterr().err
+
+
+def _checkpoints(data: Path, runs: list[dict]) -> dict[Path, int]:
+    """The agent checkpoints of these runs, with their modification times."""
+    files = [p for r in runs for p in (data / "checkpoints" / f"run-{r['id']}").glob("step-*.npz")]
+    return {p: p.stat().st_mtime_ns for p in files}
 
 
 def _wait_for(condition, timeout: float) -> bool:
