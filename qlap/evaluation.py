@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from qlap.actions import BANG_ACTION
-from qlap.exploration import start_babble
+from qlap.exploration import refresh_babble, start_babble
 from qlap.params import Params
 
 STEP_REWARD = -0.01
@@ -134,8 +134,9 @@ class Babbler:
 
     def __call__(self, reading: Mapping[str, float]) -> dict[str, float]:
         self.t += 1
-        if self.babble is None or self.t >= self.babble.until:
+        if self.babble is None:
             self.babble = start_babble(self.motors, self.t, self.params, self.rng)
+        refresh_babble(self.babble, self.t, self.params, self.rng)
         return dict(self.babble.commands)
 
 

@@ -1,7 +1,8 @@
 """Exploration: motor babbling, the choice of an action to practise, call counters (QLAP.md §8).
 
 - A :class:`Babble` gives each motor a value drawn uniformly from ``[-1, 1]`` and holds it for a
-  number of steps drawn uniformly from ``babble_min_steps..babble_max_steps`` [ours].
+  number of steps drawn uniformly from ``babble_min_steps..babble_max_steps`` [ours], each motor
+  on its own timer; the babble itself, as an exploration action, lasts such a hold too.
 - :func:`choose_action` picks the action to practise: uniformly among non-motor actions
   [paper], or, as the named alternative ``"iac"``, by learning progress (Intelligent Adaptive
   Curiosity, Oudeyer et al.; the paper's §III-A [ours to specify]): each action is drawn with
@@ -31,26 +32,53 @@ class UnknownActionChoice(ValueError):
 
 @dataclass
 class Babble:
-    """A motor babble: ``commands`` held until step ``until`` (QLAP.md §8 [ours])."""
+    """A motor babble until step ``until``; motor ``m`` holds ``commands[m]`` until ``holds[m]``.
+
+    Each motor keeps its own hold timer (also across consecutive babbles), so the motors change
+    at different steps: were they all changed at once, every change of ``u_x`` would coincide
+    with one of ``u_y`` and look like a cause of ``u_y``'s effects (QLAP.md §3, §8 [ours]).
+    """
 
     commands: dict[str, float]
+    holds: dict[str, int]
     until: int
 
     def to_dict(self) -> dict:
-        return {"kind": "babble", "commands": dict(self.commands), "until": self.until}
+        return {"kind": "babble", "commands": dict(self.commands), "holds": dict(self.holds),
+                "until": self.until}
 
     @classmethod
     def from_dict(cls, data: dict) -> Babble:
-        return cls({k: float(v) for k, v in data["commands"].items()}, int(data["until"]))
+        return cls({k: float(v) for k, v in data["commands"].items()},
+                   {k: int(v) for k, v in data["holds"].items()}, int(data["until"]))
+
+
+def _hold(params: Params, rng: np.random.Generator) -> int:
+    return int(rng.integers(params.babble_min_steps, params.babble_max_steps + 1))
+
+
+def refresh_babble(babble: Babble, t: int, params: Params, rng: np.random.Generator) -> None:
+    """Give every motor whose hold has run out at ``t`` a new value and hold (§8)."""
+    for motor in sorted(babble.commands):
+        if t >= babble.holds[motor]:
+            babble.commands[motor] = float(rng.uniform(-1.0, 1.0))
+            babble.holds[motor] = t + _hold(params, rng)
 
 
 def start_babble(
-    motors: Sequence[str], t: int, params: Params, rng: np.random.Generator
+    motors: Sequence[str], t: int, params: Params, rng: np.random.Generator,
+    previous: Babble | None = None,
 ) -> Babble:
-    """A new babble from step ``t``: uniform commands, uniform hold length (§8)."""
-    commands = {m: float(rng.uniform(-1.0, 1.0)) for m in motors}
-    hold = int(rng.integers(params.babble_min_steps, params.babble_max_steps + 1))
-    return Babble(commands, t + hold)
+    """A new babble from step ``t`` lasting a uniform hold; motors still holding a value from
+    ``previous`` keep it, the others get uniform commands with uniform holds (§8)."""
+    babble = Babble({m: 0.0 for m in motors}, {m: t for m in motors}, t + _hold(params, rng))
+    if previous is not None:
+        for motor in motors:
+            if previous.holds.get(motor, t) > t:
+                babble.commands[motor] = previous.commands[motor]
+                babble.holds[motor] = previous.holds[motor]
+    refresh_babble(babble, t, params, rng)
+    return babble
 
 
 def choose_action(

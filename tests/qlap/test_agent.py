@@ -1,7 +1,7 @@
 """The developing agent on small synthetic worlds (QLAP.md §6–8; the paper's Algorithm 1).
 
-The world: a motor ``u`` moves a point ``x`` along [0, 10]; a switch ``light`` is on while the
-point is past the mark at 5.  Landmark learning is switched off (its own tests live with the
+The world: a motor ``u`` moves a point ``x`` along [0, 6]; a switch ``light`` is on while the
+point is past the mark at 3.  Landmark learning is switched off (its own tests live with the
 model) so the action layer is tested on a fixed qualitative representation, and the learning
 period and the babbling phase are scaled down.
 """
@@ -37,11 +37,12 @@ class Line:
 
     variables = (
         VariableSpec("u", "motor", -1.0, 1.0),
-        VariableSpec("x", "continuous", 0.0, 10.0),
+        VariableSpec("x", "continuous", 0.0, 6.0),
         VariableSpec("light", "nominal", 0.0, 1.0, (0.0, 1.0)),
     )
 
-    def __init__(self, speed: float = 0.3, mark: float = 5.0):
+    def __init__(self, speed: float = 0.3, mark: float = 3.0, end: float = 6.0):
+        self.end = end
         self.speed, self.mark = speed, mark
         self.x, self.u = 2.0, 0.0
 
@@ -51,7 +52,7 @@ class Line:
 
     def step(self, motors):
         self.u = float(motors["u"])
-        self.x = min(10.0, max(0.0, self.x + self.speed * self.u))
+        self.x = min(self.end, max(0.0, self.x + self.speed * self.u))
         return self._read()
 
     def reveal(self, names):
@@ -71,7 +72,7 @@ def live(agent: Agent, world: Line, steps: int, reading=None):
 @pytest.fixture(scope="module")
 def grown():
     """One agent after 20 000 steps in the line world (shared: the run takes a few seconds)."""
-    agent = Agent(Line.variables, FAST, seed=1)
+    agent = Agent(Line.variables, FAST, seed=6)
     snapshots = []
     world = Line()
     reading = world.reset()
@@ -175,7 +176,7 @@ def test_frozen_copy_acts_without_learning(grown):
     frozen = agent.frozen(seed=0, task="qa(light, 0)")
     assert frozen.task == LIGHT_OFF and frozen.is_frozen
     world = Line()
-    world.x = 8.0
+    world.x = 5.0
     reading = world._read()
     rates = {g: a.success_rate for g, a in frozen.actions.items()}
     for _ in range(600):

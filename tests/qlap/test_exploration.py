@@ -7,19 +7,42 @@ import pytest
 
 from qlap.actions import Action
 from qlap.events import Event
-from qlap.exploration import CallCounters, UnknownActionChoice, choose_action, start_babble
+from qlap.exploration import (
+    CallCounters,
+    UnknownActionChoice,
+    choose_action,
+    refresh_babble,
+    start_babble,
+)
 from qlap.params import Params
 
 
 def test_babble_commands_in_range_and_hold_5_to_20_steps():
     rng = np.random.default_rng(0)
-    holds = set()
+    holds, lengths = set(), set()
     for _ in range(500):
         babble = start_babble(["u_x", "u_y"], 100, Params(), rng)
         assert set(babble.commands) == {"u_x", "u_y"}
         assert all(-1.0 <= c <= 1.0 for c in babble.commands.values())
-        holds.add(babble.until - 100)
-    assert holds == set(range(5, 21))
+        holds.update(h - 100 for h in babble.holds.values())
+        lengths.add(babble.until - 100)
+    assert holds == lengths == set(range(5, 21))
+
+
+def test_each_motor_changes_on_its_own_timer_even_across_babbles():
+    params, rng = Params(), np.random.default_rng(4)
+    babble = start_babble(["u_x", "u_y"], 0, params, rng)
+    changes = {"u_x": [], "u_y": []}
+    for t in range(1, 2000):
+        if t >= babble.until:
+            babble = start_babble(["u_x", "u_y"], t, params, rng, previous=babble)
+        before = dict(babble.commands)
+        refresh_babble(babble, t, params, rng)
+        for motor in changes:
+            if babble.commands[motor] != before[motor]:
+                changes[motor].append(t)
+    both = set(changes["u_x"]) & set(changes["u_y"])
+    assert len(changes["u_x"]) > 100 and len(both) < 0.15 * len(changes["u_x"])
 
 
 def _actions():
