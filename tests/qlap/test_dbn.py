@@ -1,0 +1,187 @@
+"""DBN creation (§3), trials "while the cause persists" (§2) and contexts (§4)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from qlap.contexts import binary_entropy, choose_context_variable, mean_entropy, reliability
+from qlap.dbn import DBN, Trials
+from qlap.events import Event
+from qlap.model import Model
+from qlap.params import Params
+from qlap.protocol import VariableSpec
+
+MOTOR_UP = Event("u", 0.0, math.inf)
+LIGHT_ON = Event("light", 1.0, 1.0)
+NOISE_ON = Event("noise", 1.0, 1.0)
+C_ON, D_ON = Event("c", 1.0, 1.0), Event("d", 1.0, 1.0)
+SWITCH = (0.0, 1.0)
+SPECS = [VariableSpec("u", "motor", -1, 1)] + [
+    VariableSpec(n, "nominal", 0, 1, SWITCH) for n in ("light", "noise", "c", "d", "w")]
+
+
+def light_world(steps, seed, light_needs_w=False):
+    """A motor that a light follows two steps later (when ``w`` is 1, if asked); a noise
+    switch independent of everything; and a switch ``d`` that follows a random switch ``c``."""
+    rng = np.random.default_rng(seed)
+    u, light, noise, c, d, w = -0.5, 0.0, 0.0, 0.0, 0.0, 0.0
+    pending_light, pending_d = {}, {}
+    for t in range(1, steps + 1):
+        if t % 25 == 0:
+            w = float(rng.integers(2))
+        if t % 10 == 0:
+            u = float(rng.uniform(0.1, 1.0) * (1 if u < 0 else -1))
+            if u > 0 and (w == 1.0 or not light_needs_w):
+                pending_light[t + 2] = 1.0
+            if u < 0:
+                pending_light[t + 2] = 0.0
+        light = pending_light.pop(t, light)
+        if rng.random() < 0.05:
+            noise = 1.0 - noise
+        if rng.random() < 0.04:
+            c = 1.0 - c
+            pending_d[t + 2] = c
+        d = pending_d.pop(t, d)
+        yield {"light": light, "noise": noise, "c": c, "d": d, "w": w}, {"u": u}
+
+
+def drive(model, stream, start=1, learn=False):
+    for t, (reading, motors) in enumerate(stream, start=start):
+        model.sense(t, reading)
+        model.act(t, motors)
+        if learn and t % model.params.learning_period == 0:
+            model.learn_dbns(t)
+            model.learn_landmarks(t)
+            model.grow_contexts(t)
+    return model
+
+
+def pairs(model):
+    return {(d.antecedent, d.consequent) for d in model.dbns.values()}
+
+
+def test_follower_creates_dbn_independent_and_unpredicted_antecedents_do_not():
+    model = drive(Model(SPECS, Params()), light_world(2000, seed=1))
+    created = model.learn_dbns(2000)
+    found = pairs(model)
+    assert (MOTOR_UP, LIGHT_ON) in found
+    assert all(d.context == () and d.created_at == 2000 for d in created)
+    assert (MOTOR_UP, NOISE_ON) not in found
+    assert (C_ON, D_ON) not in found  # c→1 is neither a motor event nor reliably predicted
+    assert model.learn_dbns(2000) == []  # rule 3: no duplicates
+
+
+def test_closed_action_blocks_dbn_creation():
+    model = drive(Model(SPECS, Params()), light_world(2000, seed=1))
+    model.learn_dbns(2000, closed=lambda event: event == LIGHT_ON)
+    assert (MOTOR_UP, LIGHT_ON) not in pairs(model)
+
+
+def test_reliably_predicted_antecedent_allows_a_dbn():
+    model = drive(Model(SPECS, Params()), light_world(2000, seed=1))
+    model.learn_dbns(2000)
+    drive(model, light_world(2000, seed=2), start=2001)
+    dbn = model.dbn_for(MOTOR_UP, LIGHT_ON)
+    assert dbn.sufficiently_deterministic
+    assert model.reliably_predicted(LIGHT_ON)
+    successes, trials = dbn.table()[()]
+    assert successes == trials and trials >= 90
+
+
+def test_context_variable_found_by_marginal_attribution():
+    params = Params()
+    model = drive(Model(SPECS, params), light_world(4000, seed=3, light_needs_w=True))
+    model.learn_dbns(4000)
+    dbn = model.dbn_for(MOTOR_UP, LIGHT_ON)
+    assert dbn is not None and not dbn.sufficiently_deterministic
+    drive(model, light_world(4000, seed=4, light_needs_w=True), start=4001)
+    grown = model.grow_contexts(8000)
+    assert dbn in grown
+    assert dbn.context == ("w",)
+    # light→0 after u→(−∞, 0) can only happen when the light is on: its own variable helps
+    off = model.dbn_for(Event("u", -math.inf, 0.0), Event("light", 0.0, 0.0))
+    assert off in grown and off.context == ("light",)
+    assert dbn.rel((1,)) > 0.9
+    assert dbn.rel((0,)) < 0.1
+    assert dbn.sufficiently_deterministic
+    assert dbn.brel == dbn.rel((1,))
+
+
+def test_context_value_and_trials_follow_the_model():
+    model = drive(Model(SPECS, Params()), light_world(4000, seed=3, light_needs_w=True))
+    model.learn_dbns(4000)
+    drive(model, light_world(4000, seed=4, light_needs_w=True), start=4001)
+    model.grow_contexts(8000)
+    dbn = model.dbn_for(MOTOR_UP, LIGHT_ON)
+    assert dbn.context_value(model) == (model.value("w"),)
+    table = dbn.table()
+    assert set(table) == {(0,), (1,)}
+    assert dbn.trials((1,)) == table[(1,)][1]
+
+
+def test_context_grows_to_at_most_the_maximum_size():
+    model = drive(Model(SPECS, Params(max_context_size=1)),
+                  light_world(4000, seed=3, light_needs_w=True))
+    model.learn_dbns(4000)
+    drive(model, light_world(4000, seed=4, light_needs_w=True), start=4001)
+    model.grow_contexts(8000)
+    drive(model, light_world(4000, seed=5, light_needs_w=True), start=8001)
+    assert model.grow_contexts(12000) == []
+    assert model.dbn_for(MOTOR_UP, LIGHT_ON).context == ("w",)
+
+
+def test_trial_succeeds_while_the_cause_persists_beyond_the_window():
+    trials = Trials(window=10, max_wait=150)
+    values, continuous = np.zeros(2, dtype=np.int64), np.zeros(1)
+    trials.start(0, 1, "u", 7, (), values, continuous)
+    assert all(trials.step(t, [], []) == [] for t in range(2, 40))
+    [(trial, success)] = trials.step(40, [7], [])
+    assert (trial.dbn, success) == (0, True)
+
+
+def test_trial_fails_k_steps_after_the_cause_stops():
+    trials = Trials(window=10, max_wait=150)
+    values, continuous = np.zeros(2, dtype=np.int64), np.zeros(1)
+    trials.start(0, 1, "u", 7, (), values, continuous)
+    trials.step(5, [3], ["u"])  # the antecedent held last at step 4
+    assert all(trials.step(t, [], []) == [] for t in range(6, 14))
+    [(_, success)] = trials.step(14, [], [])
+    assert success is False and trials.open == {}
+
+
+def test_trial_fails_at_max_wait():
+    trials = Trials(window=10, max_wait=150)
+    trials.start(0, 1, "u", 7, (), np.zeros(1, dtype=np.int64), np.zeros(0))
+    assert all(trials.step(t, [], []) == [] for t in range(2, 151))
+    [(_, success)] = trials.step(151, [], [])
+    assert success is False
+
+
+def test_reliability_and_entropy_formulas():
+    assert reliability(3, 4) == pytest.approx(4 / 6)
+    assert binary_entropy(0.5) == pytest.approx(1.0)
+    assert mean_entropy(np.array([0.0, 10.0]), np.array([10.0, 10.0])) == pytest.approx(
+        binary_entropy(1 / 12))
+
+
+def test_dbn_brel_ignores_values_with_too_few_trials():
+    dbn = DBN(0, MOTOR_UP, LIGHT_ON, 0, 2, 3, 1, 10, 0.75, 10)
+    for _ in range(9):
+        dbn.record((0,), np.array([0, 0]), np.zeros(1), True)
+    assert dbn.brel == 0.0 and not dbn.sufficiently_deterministic
+    dbn.record((0,), np.array([0, 0]), np.zeros(1), True)
+    assert dbn.brel == pytest.approx(11 / 12) and dbn.sufficiently_deterministic
+
+
+def test_choose_context_variable_prefers_the_informative_one():
+    counts = np.zeros((1, 3, 2, 2), dtype=np.int64)
+    counts[0, 0, :, 0] = [50, 50]      # variable 0: uninformative
+    counts[0, 0, :, 1] = [25, 25]
+    counts[0, 1, :, 0] = [50, 50]      # variable 1: decides the outcome
+    counts[0, 1, :, 1] = [0, 50]
+    counts[0, 2, 0] = [100, 50]        # variable 2: one value only
+    choice = choose_context_variable(counts, np.array([True, True, True]), 10, 0.05, 0.05)
+    assert choice.variable == 1
+    assert choice.reliability == pytest.approx(51 / 52)
+    assert choose_context_variable(counts, np.array([True, False, True]), 10, 0.05, 0.05) is None

@@ -1,0 +1,180 @@
+"""Landmarks: context cuts, event landmarks, and what a new landmark does (QLAP.md §5)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from qlap.events import Event
+from qlap.landmarks import (
+    Crossings,
+    EventTest,
+    History,
+    best_context_cut,
+    best_event_landmark,
+    explained_occurrences,
+    far_enough,
+    kl_evidence,
+    soon_indicator,
+)
+from qlap.model import Model
+from qlap.params import Params
+from qlap.protocol import VariableSpec
+
+MOTOR_UP = Event("u", 0.0, math.inf)
+LIGHT_ON = Event("light", 1.0, 1.0)
+SWITCH = (0.0, 1.0)
+
+
+def threshold_world(steps, seed, threshold=2.0):
+    """A reading ``x`` held for stretches; the light follows the motor only when x > 2."""
+    rng = np.random.default_rng(seed)
+    u, x, light = -0.5, 0.0, 0.0
+    pending = {}
+    for t in range(1, steps + 1):
+        if t % 7 == 0:
+            x = float(rng.uniform(0.0, 4.0))
+        if t % 10 == 0:
+            u = float(rng.uniform(0.1, 1.0) * (1 if u < 0 else -1))
+            pending[t + 2] = 1.0 if (u > 0 and x > threshold) else 0.0
+        light = pending.pop(t, light)
+        yield {"x": x, "light": light}, {"u": u}
+
+
+THRESHOLD_SPECS = [VariableSpec("u", "motor", -1, 1), VariableSpec("x", "continuous", 0, 4),
+                   VariableSpec("light", "nominal", 0, 1, SWITCH)]
+
+
+def bell_world(steps, seed, mark=6.0):
+    """A point ``p`` sweeping 0..10 at random speeds; a bell rings 2 steps after it passes
+    ``mark`` going up."""
+    rng = np.random.default_rng(seed)
+    p, speed, bell = 0.0, 0.1, 0.0
+    pending = {}
+    for t in range(1, steps + 1):
+        before = p
+        p = min(10.0, max(0.0, p + speed))
+        if p in (0.0, 10.0) or rng.random() < 0.02:
+            speed = float(rng.uniform(0.05, 0.3)) * (-1 if speed > 0 else 1)
+        if before < mark <= p:
+            pending[t + 2], pending[t + 4] = 1.0, 0.0
+        bell = pending.pop(t, bell)
+        yield {"p": p, "bell": bell}, {}
+
+
+BELL_SPECS = [VariableSpec("p", "continuous", 0, 10),
+              VariableSpec("bell", "nominal", 0, 1, SWITCH)]
+
+
+def drive(model, stream, start=1):
+    for t, (reading, motors) in enumerate(stream, start=start):
+        model.sense(t, reading)
+        model.act(t, motors)
+    return model
+
+
+def test_success_above_two_gives_a_context_landmark_near_two():
+    model = drive(Model(THRESHOLD_SPECS, Params()), threshold_world(2000, seed=0))
+    model.learn_dbns(2000)
+    assert model.dbn_for(MOTOR_UP, LIGHT_ON) is not None
+    drive(model, threshold_world(4000, seed=1), start=2001)
+    change = model.learn_landmarks(6000)
+    assert [name for name, _ in change.added] == ["x"]
+    assert change.added[0][1] == pytest.approx(2.0, abs=0.1)
+    assert change.cuts[0].mechanism == "context"
+    assert change.invalidated == {Event("x", -math.inf, math.inf)}
+    assert change.variables == {"x"}
+
+
+def test_crossing_that_predicts_an_event_gives_an_event_landmark():
+    model = drive(Model(BELL_SPECS, Params()), bell_world(6000, seed=0))
+    cuts = []
+    for _ in range(5):
+        cuts += model.learn_landmarks(6000).cuts
+    bells = [c for c in cuts if c.detail.startswith("bell→") and " up " in c.detail]
+    assert [c.mechanism for c in bells] == ["event"]
+    assert bells[0].value == pytest.approx(6.0, abs=0.3)
+    # the walls at 0 and 10 turn p around: real distinctions too, one per period at most
+    assert sorted(round(c.value) for c in cuts) == [0, 6, 9]
+    assert model.learn_landmarks(6000).added == []  # every event is explained now
+
+
+def test_landmark_split_deletes_dbns_on_the_interval_and_restarts_context_statistics():
+    model = Model(THRESHOLD_SPECS, Params())
+    model.add_landmark("x", 2.0)
+    drive(model, threshold_world(2000, seed=0))
+    model.learn_dbns(2000)
+    on_split = model.dbn_for(MOTOR_UP, Event("x'", 0.0, 0.0))
+    drive(model, threshold_world(4000, seed=1), start=2001)
+    model.grow_contexts(6000)
+    dbn = model.dbn_for(MOTOR_UP, LIGHT_ON)
+    assert dbn.context == ("x",)
+    assert dbn.rel((0,)) < 0.1 < 0.9 < dbn.rel((2,))
+    model.learn_dbns(6000)
+    x_dbns = [d for d in model.dbns.values()
+              if Event("x", 2.0, math.inf) in (d.antecedent, d.consequent)]
+    up_x = model.events.find(Event("x", 2.0, math.inf))
+    assert up_x is not None and model.pairs.count(up_x) > 0
+    change = model.add_landmark("x", 3.0)
+    assert change.invalidated == {Event("x", 2.0, math.inf)}
+    assert all(d.id not in model.dbns for d in x_dbns)
+    assert sorted(change.removed_dbns) == sorted(d.id for d in x_dbns)
+    assert dbn.id in model.dbns and dbn.table() == {} and dbn.total_trials == 0
+    assert dbn.candidate_counts().sum() == 0
+    assert model.pairs.count(up_x) == 0
+    assert not any(model.variables[model.events[e1].variable].name == "x"
+                   or model.events[e2].variable == "x" for e1, e2 in model.pairs.pairs)
+    assert on_split is None or on_split.id in model.dbns
+    drive(model, threshold_world(1000, seed=2), start=6001)
+    assert set(dbn.table()) <= {(0,), (2,), (4,)}
+    assert dbn.total_trials > 0
+
+
+def test_best_context_cut_literal():
+    values = np.arange(40, dtype=float)
+    labels = (values >= 20).astype(np.int8)
+    cut, gain = best_context_cut(values, labels, brel=0.5, min_count=10, min_gain=0.05,
+                                 min_reliability_gain=0.05)
+    assert (cut, gain) == (19.5, pytest.approx(1.0))
+    assert best_context_cut(values, labels, 0.5, 25, 0.05, 0.05) is None  # sides too small
+    assert best_context_cut(values, labels, 0.99, 10, 0.05, 0.05) is None  # no better side
+    assert best_context_cut(values, labels, 0.5, 10, 0.05, 0.05, min_evidence=40.0) is None
+
+
+def test_soon_indicator_literal():
+    assert soon_indicator(np.array([3]), 6, 2).tolist() == [False, True, True, False, False, False]
+
+
+def test_event_landmark_on_a_ramp():
+    x = np.tile(np.concatenate([np.arange(0, 10, 0.5), np.arange(10, 0, -0.5)]), 10)
+    rows = len(x)
+    ups = np.flatnonzero((x[:-1] < 6.0) & (x[1:] >= 6.0)) + 1
+    soon = soon_indicator(ups + 2, rows, 10)
+    crossings = Crossings.of(x, rows - 10)
+    test = EventTest(0.1, 3.0, 5, 0.0)
+    found = best_event_landmark(crossings, soon, np.array([1.0, 6.0, 7.0]), 0.05, test)
+    assert (found.value, found.direction, found.crossings) == (6.0, "up", 10)
+
+
+def test_explained_occurrences_and_evidence():
+    explained = explained_occurrences(np.array([5, 20]), [np.array([3])], 10)
+    assert explained.tolist() == [True, False]
+    assert kl_evidence(np.array([5]), np.array([10]), 0.5)[0] == 0.0
+    assert kl_evidence(np.array([10]), np.array([10]), 0.5)[0] == pytest.approx(
+        10 * math.log(2), rel=1e-6)
+
+
+def test_far_enough():
+    assert far_enough(1.0, [0.0, 3.0], 0.5)
+    assert not far_enough(1.0, [0.7], 0.5)
+
+
+def test_history_ring_buffer_is_bounded_and_in_time_order():
+    history = History(4, ["a"])
+    for t in range(1, 8):
+        history.append(t, [float(t)], [t % 2])
+    first, rows = history.chronological()
+    assert (first, rows[:, 0].tolist()) == (4, [4.0, 5.0, 6.0, 7.0])
+    assert {e: times.tolist() for e, times in history.occurrences().items()} == {
+        0: [4, 6], 1: [5, 7]}
+    assert len(history.events) == 4

@@ -1,0 +1,135 @@
+"""The perception façade: sensing, acting, queries, reveal and persistence (docs/contracts.md)."""
+
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+
+from qlap.events import Event
+from qlap.model import Model, ReadingError
+from qlap.params import Params
+from qlap.protocol import VariableSpec
+
+SPECS = [VariableSpec("u", "motor", -1, 1), VariableSpec("x", "continuous", -10, 10),
+         VariableSpec("bang", "nominal", 0, 1, (0.0, 1.0))]
+
+
+def pushing_world(steps, seed, start_x=0.0):
+    """A motor that moves ``x``; ``bang`` rings for a step whenever x passes 5 upwards."""
+    rng = np.random.default_rng(seed)
+    x, before, u, hold = start_x, start_x, 0.0, 0
+    for _ in range(steps):
+        if hold == 0:
+            u, hold = float(rng.uniform(-1, 1)), int(rng.integers(5, 21))
+        hold -= 1
+        yield {"x": x, "bang": 1.0 if before < 5.0 <= x else 0.0}, {"u": u}
+        before, x = x, float(np.clip(x + 0.3 * u, -8, 8))
+
+
+def run(model, stream, start=1, period=500):
+    events = []
+    for t, (reading, motors) in enumerate(stream, start=start):
+        events.append([str(e) for e in model.sense(t, reading)])
+        events.append([str(e) for e in model.act(t, motors)])
+        if t % period == 0:
+            model.learn_dbns(t)
+            model.learn_landmarks(t)
+            model.grow_contexts(t)
+    return events
+
+
+def test_sense_act_value_holds_and_event_for():
+    model = Model(SPECS, Params())
+    model.sense(1, {"x": 1.0, "bang": 0.0})
+    model.act(1, {"u": 0.5})
+    assert model.sense(2, {"x": 2.0, "bang": 1.0}) == [Event("x'", 0.0, math.inf),
+                                                         Event("bang", 1.0, 1.0)]
+    assert model.act(2, {"u": -0.5}) == [Event("u", -math.inf, 0.0)]
+    assert (model.value("u"), model.value("x'"), model.value("bang"), model.value("x")) == (
+        0, 2, 1, 0)
+    assert model.holds(Event("bang", 1.0, 1.0))
+    assert not model.holds(Event("u", 0.0, math.inf))
+    assert model.event_for("x'", 1) == Event("x'", 0.0, 0.0)
+    assert model.reading("x'") == 2.0
+    assert model.landmarks() == {"u": [0.0], "x": []}
+
+
+def test_motor_command_realises_the_value():
+    model = Model(SPECS, Params())
+    rng = np.random.default_rng(0)
+    commands = [model.motor_command(Event("u", 0.0, math.inf), rng) for _ in range(200)]
+    assert all(0.0 < c <= 1.0 for c in commands)
+    assert model.motor_command(Event("u", 0.0, 0.0), rng) == 0.0
+    with pytest.raises(ValueError, match="not a motor event"):
+        model.motor_command(Event("bang", 1.0, 1.0), rng)
+
+
+def test_missing_reading_is_a_named_error():
+    model = Model(SPECS, Params())
+    with pytest.raises(ReadingError, match="no value for 'x'"):
+        model.sense(1, {"bang": 0.0})
+    model.sense(1, {"x": 0.0, "bang": 0.0})
+    with pytest.raises(ReadingError, match="no command for motor 'u'"):
+        model.act(1, {})
+
+
+def test_revealed_variable_joins_without_a_spurious_event():
+    model = Model(SPECS[:2], Params())
+    run(model, pushing_world(600, seed=0), period=500)
+    assert "bang" not in model.variables
+    model.reveal([SPECS[2]])
+    events = model.sense(601, {"x": 0.0, "bang": 1.0})
+    assert [e for e in events if e.variable == "bang"] == []  # first sight is not an event
+    assert "bang" in model.variables and model.value("bang") == 1
+    model.act(601, {"u": 0.1})
+    assert model.sense(602, {"x": 0.0, "bang": 0.0})[-1] == Event("bang", 0.0, 0.0)
+    for dbn in model.dbns.values():
+        assert dbn.candidates.shape[1] == len(model.order)
+
+
+def test_babbling_learns_the_motor_dbns():
+    model = Model(SPECS, Params())
+    run(model, pushing_world(6000, seed=1), period=2000)
+    found = {(str(d.antecedent), str(d.consequent)): d for d in model.dbns.values()}
+    up = found[("u→(0, +∞)", "x'→+")]
+    down = found[("u→(−∞, 0)", "x'→−")]
+    assert up.sufficiently_deterministic and down.sufficiently_deterministic
+    assert up.brel > 0.9 and down.brel > 0.9
+
+
+def _round_trip(model):
+    data, arrays = model.to_state()
+    text = json.dumps(data, allow_nan=False)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    buffer.seek(0)
+    with np.load(buffer, allow_pickle=False) as loaded:
+        return Model.from_state(json.loads(text), {k: loaded[k] for k in loaded.files})
+
+
+def _same_state(a, b):
+    data_a, arrays_a = a.to_state()
+    data_b, arrays_b = b.to_state()
+    assert json.dumps(data_a) == json.dumps(data_b)
+    assert sorted(arrays_a) == sorted(arrays_b)
+    for key in arrays_a:
+        np.testing.assert_array_equal(arrays_a[key], arrays_b[key], err_msg=key)
+
+
+def test_saved_model_continues_exactly_as_the_original():
+    original = Model(SPECS, Params(learning_period=500))
+    steps = list(pushing_world(6000, seed=2))
+    t = 3000
+    run(original, iter(steps[:t]))
+    while not original.trials.open:  # save in the middle of a trial
+        run(original, iter(steps[t:t + 1]), start=t + 1)
+        t += 1
+    assert original.dbns and original.pairs.pending and t < 3100
+    copy = _round_trip(original)
+    _same_state(original, copy)
+    tail = steps[t:]
+    assert run(copy, iter(tail), start=t + 1) == run(original, iter(tail), start=t + 1)
+    _same_state(original, copy)
+    assert original.landmarks() == copy.landmarks()
