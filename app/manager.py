@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from dataclasses import dataclass
 from multiprocessing.process import BaseProcess
 from multiprocessing.synchronize import Event
@@ -24,6 +25,8 @@ from app.worker import WorkerSpec, start_worker
 
 REAP_EVERY = 0.5
 """Seconds between looks at the workers for ones that died."""
+STOP_WAIT = 2.0
+"""Seconds a stop request waits for the worker before answering that it is still stopping."""
 
 
 class RunLimitReached(RuntimeError):
@@ -123,15 +126,27 @@ class RunManager:
 
     # --- stopping ----------------------------------------------------------------------
 
-    def stop(self, run_id: int, wait: float | None = None) -> None:
-        """Ask a run to stop and wait up to ``wait`` seconds (default the stop timeout)."""
+    def stop(self, run_id: int, wait: float = STOP_WAIT) -> bool:
+        """Ask a run to stop; True when it has stopped within ``wait`` seconds.
+
+        A worker in the middle of an evaluation finishes it first; one still going after
+        ``stop_timeout`` seconds is terminated (and marked ``failed``) by a background thread.
+        """
         with self._lock:
             worker = self._workers.get(run_id)
             status = runlog.get_run(self.log.db, run_id)["status"]
             if worker is None or status not in ACTIVE_STATUSES:
                 raise RunNotActive(run_id, status)
+            first_request = not worker.stop_event.is_set()
             worker.stop_event.set()
-        self._join(worker, self.settings.stop_timeout if wait is None else wait)
+        worker.process.join(wait)
+        if not worker.process.is_alive():
+            self.reap()
+            return True
+        if first_request:
+            threading.Thread(target=self._join, args=(worker, self.settings.stop_timeout),
+                             name=f"qlap-stop-{run_id}", daemon=True).start()
+        return False
 
     def _join(self, worker: Worker, timeout: float) -> None:
         worker.process.join(timeout)
@@ -159,9 +174,9 @@ class RunManager:
             workers = list(self._workers.values())
         for worker in workers:
             worker.stop_event.set()
-        deadline = self.settings.stop_timeout if timeout is None else timeout
+        deadline = time.monotonic() + (self.settings.stop_timeout if timeout is None else timeout)
         for worker in workers:
-            self._join(worker, deadline)
+            self._join(worker, max(0.0, deadline - time.monotonic()))
         self._reaper.join(2.0)
         self.log.close()
 

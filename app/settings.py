@@ -8,7 +8,7 @@
 | ``QLAP_LOG_EVERY`` | ``500`` | steps between metrics rows |
 | ``QLAP_VIEW`` | ``1`` | ``0`` runs workers without the viser 3D view |
 | ``QLAP_VIEW_FPS`` | ``30`` | most frames a second the 3D view sends, in wall time |
-| ``QLAP_STOP_TIMEOUT`` | ``10`` | seconds a stopping worker gets before it is terminated |
+| ``QLAP_STOP_TIMEOUT`` | ``60`` | seconds a stopping worker gets (to end an evaluation) before it is terminated |
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ class Settings:
     """Whether workers host the viser 3D view (``QLAP_VIEW``)."""
     view_fps: float = 30.0
     """Most 3D frames a second, in wall time (``QLAP_VIEW_FPS``)."""
-    stop_timeout: float = 10.0
+    stop_timeout: float = 60.0
     """Seconds a stopping worker gets before it is terminated (``QLAP_STOP_TIMEOUT``)."""
 
     def __post_init__(self) -> None:
@@ -68,7 +68,7 @@ class Settings:
             log_every=_positive_int(env, "QLAP_LOG_EVERY", 500),
             view=_flag(env, "QLAP_VIEW", True),
             view_fps=float(_positive_int(env, "QLAP_VIEW_FPS", 30)),
-            stop_timeout=float(_positive_int(env, "QLAP_STOP_TIMEOUT", 10)),
+            stop_timeout=float(_positive_int(env, "QLAP_STOP_TIMEOUT", 60)),
         )
 
 

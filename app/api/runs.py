@@ -56,11 +56,18 @@ def get_run(run_id: int, database: Database) -> Run:
     return run_model(runlog.get_run(database, run_id))
 
 
-@router.post("/runs/{run_id}/stop", response_model=Run)
-def stop_run(run_id: int, manager: Manager, database: Database) -> Run:
-    """Stop a run (final checkpoint, flushed log); 409 when it is not running."""
-    manager.stop(run_id)
-    return run_model(runlog.get_run(database, run_id))
+@router.post("/runs/{run_id}/stop", response_model=Run,
+             responses={202: {"model": Run, "description": "still stopping (evaluating)"}})
+def stop_run(run_id: int, manager: Manager, database: Database, response: Response) -> Run:
+    """Stop a run (final checkpoint, flushed log); 409 when it is not running.
+
+    200 with status ``stopped`` once the worker has exited (usually well within 2 s); 202 with
+    status ``stopping`` while it finishes an evaluation first.
+    """
+    if manager.stop(run_id):
+        return run_model(runlog.get_run(database, run_id))
+    response.status_code = status.HTTP_202_ACCEPTED
+    return run_model({**runlog.get_run(database, run_id), "status": "stopping"})
 
 
 @router.delete("/runs/{run_id}", status_code=status.HTTP_204_NO_CONTENT)

@@ -145,3 +145,16 @@ def test_beyond_the_run_limit_is_429_and_running_run_cannot_be_deleted(client, w
 def test_variables_lists_the_hideable_sensors(client):
     assert client.get("/api/variables").json() == {"hideable": [
         "h_x", "h_y", "x_rl", "x_lr", "y_tb", "z_f", "bang", "e_l", "e_r", "e_t"]}
+
+
+def test_stop_during_an_evaluation_answers_202_stopping_then_stops(client, wait_for):
+    run = start(client, steps=10_000_000, evaluate_every=200, evaluation_episodes=150)
+    wait_for(lambda: status_of(client, run["id"]) == "running")
+    time.sleep(0.5)  # well inside the first evaluation (step 200)
+    response = client.post(f"/api/runs/{run['id']}/stop")
+    assert response.status_code == 202
+    assert response.json()["status"] == "stopping"
+    wait_for(lambda: status_of(client, run["id"]) == "stopped", timeout=60)
+    evaluations = client.get(f"/api/runs/{run['id']}/evaluations").json()
+    assert [e["step"] for e in evaluations] == [200]
+    assert evaluations[0]["episodes"] == 150

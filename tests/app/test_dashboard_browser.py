@@ -83,7 +83,8 @@ def test_dashboard_starts_a_run_and_shows_it_live(server):
                 timeout=60_000)
             viser = page.frame_locator("#viser")
             viser.locator("canvas").first.wait_for(timeout=60_000)
-            time.sleep(2.0)
+            viser.get_by_text("Connected").first.wait_for(timeout=60_000)
+            viser.get_by_text("exploring").first.wait_for(timeout=30_000)
 
             status = page.inner_text("#selected-status")
             assert "updated" in status
