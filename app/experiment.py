@@ -15,6 +15,7 @@ import math
 import multiprocessing
 import os
 import signal
+import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -295,11 +296,36 @@ _STOP = None
 _PARENT: int | None = None
 
 
+_BUSY = threading.Event()
+ORPHAN_GRACE_SECONDS = 60.0
+"""How long an orphaned worker waits for its agent to checkpoint-and-stop before it exits."""
+
+
 def _init_worker(stop, parent_pid: int) -> None:
     """Pool initializer: the stop event, the parent to watch, and Ctrl-C left to the parent."""
     global _STOP, _PARENT
     _STOP, _PARENT = stop, parent_pid
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_when_orphaned, args=(parent_pid,), daemon=True).start()
+
+
+def _exit_when_orphaned(parent_pid: int) -> None:
+    """An idle pool worker blocks on its task queue forever once the parent is killed: leave.
+
+    A running agent notices the parent's death itself (``Watch``) and stops; this waits for it.
+    """
+    while os.getppid() == parent_pid:
+        time.sleep(0.5)
+    deadline = time.monotonic() + ORPHAN_GRACE_SECONDS
+    while _BUSY.is_set() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    os._exit(0)
+
+
+def _abandoned() -> bool:
+    """The study was stopped or its process died: queued agents must not start."""
+    stopped = _STOP is not None and _STOP.is_set()
+    return stopped or (_PARENT is not None and os.getppid() != _PARENT)
 
 
 def run_agent(task: AgentTask) -> dict:
@@ -308,6 +334,10 @@ def run_agent(task: AgentTask) -> dict:
     the run ``failed`` with its error and does not stop the study's other agents."""
     from app import db
 
+    if _abandoned():
+        return {"run_id": None, "condition": task.condition, "index": task.index,
+                "status": "interrupted", "step": None}
+    _BUSY.set()
     log = db.RunLog(task.db_path)
     run_id = None
     try:
@@ -322,6 +352,7 @@ def run_agent(task: AgentTask) -> dict:
         return _outcome(run_id, task, "failed", _run_step(log, run_id))
     finally:
         log.close()
+        _BUSY.clear()
 
 
 def _resume_and_drive(log, run_id: int, task: AgentTask) -> str:

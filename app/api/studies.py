@@ -68,8 +68,12 @@ def _study(settings: Settings, key: int | str) -> study.StudyRecord:
 
 
 def _model(settings: Settings, record: study.StudyRecord) -> Study:
-    alive = record.status == "running" and record.pid is not None and experiment.process_alive(record.pid)
-    return Study(**record.to_dict(), alive=alive, progress=_progress(settings, record.id))
+    alive = record.status == "running" and record.pid is not None and \
+        experiment.process_alive(record.pid)
+    fields = record.to_dict()
+    if record.status == "running" and not alive:
+        fields["status"] = "interrupted"  # its process died without saying so (kill -9)
+    return Study(**fields, alive=alive, progress=_progress(settings, record.id))
 
 
 def _progress(settings: Settings, study_id: int) -> dict[str, dict[str, int]]:

@@ -117,8 +117,10 @@ def test_a_killed_study_resumes_to_the_same_result(tiny):
     process.send_signal(signal.SIGKILL)
     process.wait()
     assert progressed, "the study never got going"
-    _wait_for(lambda: not _live_workers(tiny, "killed"), timeout=30)
     record = study.find_study(tiny, "killed")
+    # The workers leave too (no orphans), whether running an agent or idle.
+    pids = {r["pid"] for r in _runs(tiny, record.id) if r["pid"]}
+    assert _wait_for(lambda: not any(_alive(p) for p in pids), timeout=10)
     unfinished = [r for r in _runs(tiny, record.id) if r["status"] != "finished"]
     assert unfinished, "the study finished before it was killed; make TINY longer"
     saved = _checkpoints(tiny.parent, unfinished)
@@ -166,14 +168,9 @@ def _max_step(db_path: Path, name: str) -> int:
     return max((r["step"] or 0 for r in _runs(db_path, record.id)), default=0)
 
 
-def _live_workers(db_path: Path, name: str) -> list[int]:
-    record = study.find_study(db_path, name)
-    alive = []
-    for run in _runs(db_path, record.id):
-        if run["pid"] and run["status"] == "running":
-            try:
-                os.kill(run["pid"], 0)
-                alive.append(run["pid"])
-            except ProcessLookupError:
-                pass
-    return alive
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
