@@ -52,8 +52,8 @@ class WelchTest:
 def mean_curve(steps: Sequence[int], values: np.ndarray) -> Curve:
     """Mean and standard error (sample s.d. / √n) over the agents (rows) at each step (column).
 
-    NaN entries (an agent not there yet) are left out; with one agent the error is 0, with none
-    both are NaN.
+    NaN entries (an agent not there yet) are left out; with one agent the error is NaN (a
+    standard error needs two), with none both are NaN.
     """
     matrix = np.asarray(values, dtype=float).reshape(-1, len(steps))
     counts = np.sum(~np.isnan(matrix), axis=0)
@@ -66,10 +66,8 @@ def mean_curve(steps: Sequence[int], values: np.ndarray) -> Curve:
 
 
 def _stderr(values: np.ndarray) -> float:
-    if values.size == 0:
+    if values.size < 2:
         return math.nan
-    if values.size == 1:
-        return 0.0
     return float(values.std(ddof=1) / math.sqrt(values.size))
 
 

@@ -31,7 +31,7 @@ def test_mean_curve_gives_mean_and_standard_error_per_step():
 def test_mean_curve_leaves_out_agents_not_there_yet():
     curve = mean_curve([1, 2, 3], np.array([[1.0, 2.0, NAN], [3.0, NAN, NAN]]))
     assert curve.mean[:2] == (2.0, 2.0)
-    assert curve.stderr[1] == 0.0
+    assert math.isnan(curve.stderr[1])  # one agent: no standard error
     assert curve.agents == (2, 1, 0)
     assert math.isnan(curve.mean[2])
     assert curve.to_dict()["mean"] == [2.0, 2.0, None]
