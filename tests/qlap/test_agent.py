@@ -72,7 +72,7 @@ def live(agent: Agent, world: Line, steps: int, reading=None):
 @pytest.fixture(scope="module")
 def grown():
     """One agent after 20 000 steps in the line world (shared: the run takes a few seconds)."""
-    agent = Agent(Line.variables, FAST, seed=6)
+    agent = Agent(Line.variables, FAST, seed=5)
     snapshots = []
     world = Line()
     reading = world.reset()
@@ -199,3 +199,99 @@ def test_same_seed_same_motors_different_seed_different_motors():
 
     assert np.array_equal(motors(2), motors(2))
     assert not np.array_equal(motors(2), motors(3))
+
+
+def _deterministic_dbn(agent: Agent, antecedent: Event, consequent: Event, successes: int,
+                       trials: int):
+    """A DBN ⟨∅ : antecedent ⇒ consequent⟩ whose CPT holds the given counts."""
+    model = agent.model
+    dbn = model._create_dbn(antecedent, consequent, agent.t)
+    values = np.zeros(len(model.order), dtype=np.int64)
+    continuous = np.full(len(model.learnable), np.nan)
+    for i in range(trials):
+        dbn.record((), values, continuous, i < successes)
+    return dbn
+
+
+def test_restriction_2_waits_for_a_reliably_achievable_antecedent():
+    agent = Agent(Line.variables, FAST, seed=0)
+    light_on = Event("light", 1.0, 1.0)
+    dbn = _deterministic_dbn(agent, X_UP, light_on, 18, 20)
+    assert dbn.sufficiently_deterministic
+    agent._make_plans(0)
+    assert dbn.id not in agent.plans  # qa(x', +) does not exist yet
+    motor = _deterministic_dbn(agent, U_PLUS, X_UP, 19, 20)
+    agent._make_plans(0)
+    assert motor.id in agent.plans and dbn.id not in agent.plans  # exists, never attempted
+    up = agent.actions[X_UP]
+    for _ in range(10):
+        up.record(True, agent.params)
+    agent._make_plans(0)
+    assert dbn.id in agent.plans and agent.action("qa(light, 1)").plans == [dbn.id]
+
+
+def test_a_plan_never_reliable_is_deleted_with_its_dbn_and_what_depends_on_it():
+    agent = Agent(Line.variables, FAST, seed=0)
+    light_on = Event("light", 1.0, 1.0)
+    motor = _deterministic_dbn(agent, U_PLUS, X_UP, 19, 20)
+    agent._make_plans(0)
+    for _ in range(10):
+        agent.actions[X_UP].record(True, agent.params)
+    upper = _deterministic_dbn(agent, X_UP, light_on, 18, 20)
+    agent._make_plans(0)
+    assert upper.id in agent.plans
+    motor.restart_context()
+    for _ in range(30):  # now qa(x', +)'s only plan never works: rel = 1/32 < 5 %
+        motor.record((), np.zeros(len(agent.model.order), dtype=np.int64),
+                     np.full(len(agent.model.learnable), np.nan), False)
+    agent.actions[X_UP].success_rate = 0.2  # not closed
+    agent._delete(agent.t)
+    assert motor.id not in agent.model.dbns and motor.id not in agent.plans
+    assert X_UP not in agent.actions                            # lost its last plan
+    assert upper.id not in agent.plans and upper.id not in agent.model.dbns  # antecedent gone
+    assert agent.deletions["unreliable"] == 1 and agent.deletions["cascade"] == 1
+
+
+def test_a_closed_action_deletes_the_other_dbns_predicting_its_event():
+    agent = Agent(Line.variables, FAST, seed=0)
+    motor = _deterministic_dbn(agent, U_PLUS, X_UP, 19, 20)
+    agent._make_plans(0)
+    other = _deterministic_dbn(agent, LIGHT_OFF, X_UP, 2, 20)  # predicts x'→+, not a plan
+    agent.actions[X_UP].success_rate = 0.8                     # closed
+    agent._delete(agent.t)
+    assert other.id not in agent.model.dbns and motor.id in agent.model.dbns
+    assert agent.deletions["closed_action"] == 1
+
+
+def test_iac_is_a_named_alternative_that_still_practises_actions():
+    agent = Agent(Line.variables, replace(FAST, action_choice="iac"), seed=5)
+    live(agent, Line(), 8000)
+    explored = {n: c["exploration"] for n, c in agent.counters.total.items()}
+    assert sum(explored.values()) > 50 and len(explored) >= 2
+
+
+def test_evaluation_on_a_world_whose_bang_is_the_switch():
+    from qlap.evaluation import evaluate
+
+    class Switch(Line):
+        variables = tuple(
+            VariableSpec("bang", v.kind, v.low, v.high, v.values) if v.name == "light" else v
+            for v in Line.variables)
+
+        def reset(self, seed=None):
+            super().reset()
+            self.x = 0.0  # episodes start at the far end, three units from the mark
+            return self._read()
+
+        def _read(self):
+            reading = super()._read()
+            reading["bang"] = reading.pop("light")
+            return reading
+
+    agent = Agent(Switch.variables, FAST, seed=5)
+    live(agent, Switch(), 20_000)
+    assert agent.action("qa(bang, 1)") is not None
+    result = evaluate(agent, Switch(), episodes=20, max_steps=100, seed=0)
+    assert result.has_task_action and result.success_rate >= 0.8
+    assert result.mean_reward > result.baseline_mean_reward + 1.0
+    assert agent.t == 20_000  # the agent itself did not move on

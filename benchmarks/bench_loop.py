@@ -1,0 +1,110 @@
+"""Benchmark of the whole loop: world + agent, no evaluation, no checkpoints (issue 4, "Speed").
+
+Reports steps per second averaged over the run, resident memory at 50 000 and at the last step,
+and where the time goes: the world's step, the agent's ordinary steps, and its learning steps
+(every ``learning_period``).  One process, one core.
+
+    python benchmarks/bench_loop.py --steps 150000 --seed 0 [--json] [--profile 20000]
+
+``--profile N`` instead runs N steps under cProfile and prints the 25 most expensive functions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import json
+import pstats
+import resource
+import time
+from pathlib import Path
+
+
+def resident_megabytes() -> float:
+    """Current resident set size of this process (Linux ``/proc``), in MiB."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def peak_megabytes() -> float:
+    """Peak resident set size so far, in MiB (``ru_maxrss`` is in KiB on Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def measure(steps: int, seed: int, checkpoints: tuple[int, ...] = (50_000,)) -> dict:
+    """Run ``steps`` steps of world + agent; timings, memory and the agent's final counts."""
+    from qlap.agent import Agent
+    from sim import World
+
+    world = World(seed=seed)
+    reading = world.reset(seed=seed)
+    agent = Agent(world.variables, seed=seed)
+    period = agent.params.learning_period
+    world_s = agent_s = learning_s = 0.0
+    memory: dict[str, float] = {}
+    started = time.perf_counter()
+    for t in range(1, steps + 1):
+        a = time.perf_counter()
+        motors = agent.step(reading)
+        b = time.perf_counter()
+        reading = world.step(motors)
+        c = time.perf_counter()
+        world_s += c - b
+        if t % period == 0:
+            learning_s += b - a
+        else:
+            agent_s += b - a
+        if t in checkpoints:
+            memory[f"rss_mib_at_{t}"] = round(resident_megabytes(), 1)
+    total = time.perf_counter() - started
+    memory[f"rss_mib_at_{steps}"] = round(resident_megabytes(), 1)
+    snapshot = agent.snapshot()
+    world.close()
+    return {
+        "steps": steps,
+        "seed": seed,
+        "seconds": round(total, 2),
+        "steps_per_second": round(steps / total, 1),
+        "world_seconds": round(world_s, 2),
+        "agent_step_seconds": round(agent_s, 2),
+        "agent_learning_seconds": round(learning_s, 2),
+        **memory,
+        "peak_rss_mib": round(peak_megabytes(), 1),
+        "dbns": snapshot["dbns"],
+        "plans": snapshot["plans"],
+        "actions": snapshot["actions"],
+    }
+
+
+def profile(steps: int, seed: int, top: int = 25) -> None:
+    """``steps`` steps under cProfile; print the most expensive functions by own time."""
+    profiler = cProfile.Profile()
+    profiler.enable()
+    measure(steps, seed, checkpoints=())
+    profiler.disable()
+    pstats.Stats(profiler).sort_stats("tottime").print_stats(top)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=150_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--profile", type=int, default=0, metavar="N")
+    args = parser.parse_args(argv)
+    if args.profile:
+        profile(args.profile, args.seed)
+        return 0
+    result = measure(args.steps, args.seed)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key:24s} {value}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
