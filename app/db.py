@@ -226,6 +226,7 @@ class RunLog:
         self._pending: dict[str, list[dict[str, Any]]] = {
             "metrics": [], "landmark_changes": [], "action_changes": [], "structures": [],
         }
+        self._steps: dict[int, int] = {}
 
     def create_run(
         self, config: Mapping[str, Any], name: str | None = None, study_id: int | None = None,
@@ -288,6 +289,10 @@ class RunLog:
             "updated_at": time.time(),
         }]
 
+    def log_step(self, run_id: int, step: int) -> None:
+        """Buffer the run row's ``step`` (the last step logged)."""
+        self._steps[run_id] = int(step)
+
     def log_evaluation(self, run_id: int, step: int, result: Any) -> None:
         """Write an evaluation result at once (after flushing the buffer)."""
         self.flush()
@@ -297,9 +302,11 @@ class RunLog:
 
     def flush(self) -> None:
         """Write everything buffered in one transaction."""
-        if not any(self._pending.values()):
+        if not any(self._pending.values()) and not self._steps:
             return
         with self.db.atomic():
+            for run_id, step in self._steps.items():
+                self.db.execute("update runs set step = ? where id = ?", [step, run_id])
             for table, rows in self._pending.items():
                 if rows and SCHEMA[table]["pk"] == "id":
                     self.db[table].insert_all(rows)
@@ -307,6 +314,7 @@ class RunLog:
                     self.db[table].upsert_all(rows, pk=SCHEMA[table]["pk"])
         for rows in self._pending.values():
             rows.clear()
+        self._steps.clear()
 
     def close(self) -> None:
         """Flush and close the connection."""
@@ -344,6 +352,36 @@ def metrics(
         sql += " limit ?"
         params.append(limit)
     return [_decode(row) for row in db.query(sql, params)]
+
+
+class UnknownColumns(ValueError):
+    """A request named columns a table does not have."""
+
+    def __init__(self, table: str, unknown: list[str]):
+        known = ", ".join(SCHEMA[table]["columns"])
+        super().__init__(f"fields: unknown column(s) {', '.join(unknown)} of {table}; "
+                         f"known: {known}")
+
+
+def metrics_json(
+    db: sqlite_utils.Database, run_id: int, since: int = -1, limit: int | None = None,
+    fields: list[str] | None = None,
+) -> str:
+    """:func:`metrics` as a JSON array built by SQLite itself (no decoding and re-encoding of the
+    JSON columns in Python: a long run's rows are large and the dashboard polls them)."""
+    columns = list(SCHEMA["metrics"]["columns"])
+    chosen = columns if not fields else fields
+    unknown = [name for name in chosen if name not in columns]
+    if unknown:
+        raise UnknownColumns("metrics", unknown)
+    pairs = ", ".join(
+        f"'{name}', json({name})" if name in JSON_COLUMNS else f"'{name}', {name}"
+        for name in chosen
+    )
+    sql = (f"select json_group_array(json_object({pairs})) from (select * from metrics "
+           "where run_id = ? and step > ? order by step limit ?)")
+    row = db.execute(sql, [run_id, since, -1 if limit is None else limit]).fetchone()
+    return row[0]
 
 
 def rows_of(db: sqlite_utils.Database, table: str, run_id: int, since: int = -1) -> list[dict]:

@@ -21,8 +21,14 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from app.db import RunNotFound
-from app.manager import RunLimitReached, RunManager, RunNotActive, RunStillActive
+from app.db import RunNotFound, UnknownColumns
+from app.manager import (
+    RunLimitReached,
+    RunManager,
+    RunNotActive,
+    RunNotOwned,
+    RunStillActive,
+)
 from app.runloop import RunConfigError
 from app.settings import Settings
 
@@ -30,8 +36,9 @@ STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
 ROUTERS = ("app.api.runs", "app.api.metrics", "app.api.structure", "app.api.studies")
 ERROR_STATUS = {
-    RunNotFound: 404, RunNotActive: 409, RunStillActive: 409, RunLimitReached: 429,
-    RunConfigError: 422,
+    RunNotFound: 404, RunNotActive: 409, RunNotOwned: 409, RunStillActive: 409,
+    RunLimitReached: 429,
+    RunConfigError: 422, UnknownColumns: 422,
 }
 
 

@@ -46,6 +46,15 @@ class RunNotActive(RuntimeError):
         self.status = status
 
 
+class RunNotOwned(RuntimeError):
+    """The run is going in a process this server did not start (a study's)."""
+
+    def __init__(self, run_id: int, study_id: int | None):
+        where = f"study {study_id}" if study_id is not None else "another process"
+        super().__init__(f"run {run_id} is running in {where}, not in this server; stop it there")
+        self.run_id = run_id
+
+
 class RunStillActive(RuntimeError):
     """The run is going; stop it before deleting it."""
 
@@ -134,9 +143,11 @@ class RunManager:
         """
         with self._lock:
             worker = self._workers.get(run_id)
-            status = runlog.get_run(self.log.db, run_id)["status"]
-            if worker is None or status not in ACTIVE_STATUSES:
-                raise RunNotActive(run_id, status)
+            run = runlog.get_run(self.log.db, run_id)
+            if run["status"] not in ACTIVE_STATUSES:
+                raise RunNotActive(run_id, run["status"])
+            if worker is None:
+                raise RunNotOwned(run_id, run["study_id"])
             first_request = not worker.stop_event.is_set()
             worker.stop_event.set()
         worker.process.join(wait)
@@ -162,9 +173,10 @@ class RunManager:
         """Remove a run that is not going, with everything it logged."""
         with self._lock:
             self.reap()
-            status = runlog.get_run(self.log.db, run_id)["status"]
-            if run_id in self._workers:
-                raise RunStillActive(run_id, status)
+            run = runlog.get_run(self.log.db, run_id)
+            elsewhere = run["pid"] is not None and pid_alive(run["pid"])
+            if run_id in self._workers or (run["status"] in ACTIVE_STATUSES and elsewhere):
+                raise RunStillActive(run_id, run["status"])
             runlog.delete_run(self.log.db, run_id)
 
     def shutdown(self, timeout: float | None = None) -> None:

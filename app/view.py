@@ -81,6 +81,7 @@ class View:
         for handle in self._handles.values():
             handle.remove()
         self._handles.clear()
+        self._poses: dict[str, tuple[tuple, tuple]] = {}
         for body in world.scene():
             colour = _rgb(body.rgba)
             self._colours[body.name] = colour
@@ -106,17 +107,27 @@ class View:
             self._scene_version = version
             self._build(world)
         with self.server.atomic():
-            for name, (position, orientation) in world.poses().items():
-                handle = self._handles.get(name)
-                if handle is not None:
-                    handle.position = np.asarray(position, dtype=float)
-                    handle.wxyz = wxyz_from_xyzw(orientation)
+            for name, pose in world.poses().items():
+                self._move(name, pose)
             self._colour(reading or {}, focus or {})
         if now >= self._next_text and focus is not None:
             self._next_text = now + TEXT_EVERY
             self._text.content = focus_text(focus)
         self.frames += 1
         return True
+
+    def _move(self, name: str, pose: tuple[Sequence[float], Sequence[float]]) -> None:
+        """Send a body's pose only when it changed: each send costs the loop's thread time."""
+        handle = self._handles.get(name)
+        position, orientation = tuple(pose[0]), tuple(pose[1])
+        if handle is None or self._poses.get(name) == (position, orientation):
+            return
+        previous = self._poses.get(name)
+        self._poses[name] = (position, orientation)
+        if previous is None or previous[0] != position:
+            handle.position = np.asarray(position, dtype=float)
+        if previous is None or previous[1] != orientation:
+            handle.wxyz = wxyz_from_xyzw(orientation)
 
     def _colour(self, reading: Mapping[str, float], focus: Mapping[str, Any]) -> None:
         if "block" in self._handles:

@@ -29,6 +29,8 @@ from app.runloop import RunConfig, RunLoop
 
 WATCH_EVERY = 0.1
 """Seconds between looks at the stop event and the parent (cheap, but not free per step)."""
+STRUCTURE_SHARE = 0.02
+"""Most share of wall time spent taking the agent's full structure for the log."""
 
 
 @dataclass(frozen=True)
@@ -67,7 +69,13 @@ class Watch:
 
 
 class Recorder:
-    """Turns the loop's progress into log rows: metrics, landmark and action changes."""
+    """Turns the loop's progress into log rows: metrics, landmark and action changes.
+
+    A metrics row every interval is cheap; the agent's full structure (every DBN, plan and
+    action) grows with the agent, so it is taken only while it costs at most
+    :data:`STRUCTURE_SHARE` of wall time (and always at the end), and action changes are dated
+    to the interval where it was taken.
+    """
 
     def __init__(self, log: RunLog, run_id: int):
         self.log = log
@@ -75,18 +83,30 @@ class Recorder:
         self.landmarks: dict[str, list[float]] = {}
         self.action_status: dict[str, str] = {}
         self.last_snapshot: dict[str, Any] = {}
+        self._next_structure = 0.0
 
-    def progress(self, loop: RunLoop, snapshot: Mapping[str, Any]) -> None:
-        """Log one metrics row, the changes since the last, and the structure; one transaction."""
+    def progress(self, loop: RunLoop, snapshot: Mapping[str, Any], final: bool = False) -> None:
+        """Log one metrics row, the changes since the last, maybe the structure; one transaction."""
         step = int(snapshot["step"])
         self.last_snapshot = dict(snapshot)
         self.log.log_metrics(self.run_id, snapshot)
         self._landmark_changes(step, snapshot.get("landmarks") or {})
+        if final or time.monotonic() >= self._next_structure:
+            self._structure(loop, step)
+        self.log.log_step(self.run_id, step)
+        self.log.flush()
+
+    def finish(self, loop: RunLoop) -> None:
+        """Log the structure at the last logged step."""
+        self._structure(loop, loop.t)
+        self.log.flush()
+
+    def _structure(self, loop: RunLoop, step: int) -> None:
+        started = time.monotonic()
         structure = loop.agent.structure()
         self._action_changes(step, structure.get("actions") or [])
         self.log.log_structure(self.run_id, step, structure)
-        self.log.flush()
-        self.log.update_run(self.run_id, step=step)
+        self._next_structure = started + (time.monotonic() - started) / STRUCTURE_SHARE
 
     def _landmark_changes(self, step: int, landmarks: Mapping[str, list[float]]) -> None:
         for variable, values in landmarks.items():
@@ -187,9 +207,11 @@ def _final_checkpoint(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> None:
 
 
 def _final_progress(loop: RunLoop, recorder: Recorder) -> None:
-    snapshot = loop.snapshot()
-    if int(snapshot["step"]) != int(recorder.last_snapshot.get("step", -1)):
-        recorder.progress(loop, snapshot)
+    """Log the last step (its row, unless the last interval ended there) and the structure."""
+    if loop.t != int(recorder.last_snapshot.get("step", -1)):
+        recorder.progress(loop, loop.snapshot(), final=True)
+    else:
+        recorder.finish(loop)
 
 
 def _last_reading(loop: RunLoop) -> Mapping[str, float] | None:

@@ -6,7 +6,11 @@ how fast the metrics endpoint answers on a long run.
    ``logged`` (the worker, SQLite log every ``--log-every`` steps, no view), ``watched`` (the
    worker with the log and the viser view at 30 frames/s, a websocket client connected and
    reading every frame, as a browser tab would).
-2. Latency of ``GET /api/runs/{id}/metrics`` (all rows, and ``?since=`` the last 10 rows) over
+   Reported per wall second and per CPU second of this process (all its threads, viser's
+   included): on a shared machine the wall rate swings with other people's load, the CPU rate
+   much less, and it is the cost the view and the log add.
+2. Latency of ``GET /api/runs/{id}/metrics`` (all rows; all rows with the dashboard's
+   ``fields``; ``?since=`` the last 10 rows, as each poll asks) over
    HTTP through uvicorn on a run with ``--long-steps`` steps logged (a real run, logged every
    ``--log-every`` steps), ``--requests`` times each: median and 95th percentile.
 
@@ -38,15 +42,18 @@ from app.view import free_port
 from app.worker import WorkerSpec, run_worker
 
 
-def headless(config: RunConfig) -> float:
-    """Steps per second of the bare run loop."""
+def headless(config: RunConfig) -> dict:
+    """Steps per second of the bare run loop, per wall second and per CPU second."""
+    cpu = time.process_time()
     loop = RunLoop(config)
     try:
         started = time.perf_counter()
         loop.run()
-        return config.steps / (time.perf_counter() - started)
+        wall = time.perf_counter() - started
     finally:
         loop.close()
+    return {"steps_per_second": config.steps / wall,
+            "steps_per_cpu_second": config.steps / (time.process_time() - cpu)}
 
 
 def worker(config: RunConfig, folder: Path, log_every: int, view: bool) -> dict:
@@ -57,14 +64,17 @@ def worker(config: RunConfig, folder: Path, log_every: int, view: bool) -> dict:
     log.close()
     client = _ViewClient(path, run_id) if view else None
     spec = WorkerSpec(run_id, str(path), config, log_every=log_every, view=view, view_fps=30.0)
+    cpu = time.process_time()
     status = run_worker(spec)
+    cpu = time.process_time() - cpu
     database = runlog.connect(path, readonly=True)
     row = runlog.get_run(database, run_id)
     database.close()
     frames = client.stop() if client else 0
     assert status == "finished", row["error"]
     seconds = row["finished_at"] - row["started_at"]
-    return {"steps_per_second": config.steps / seconds, "view_messages": frames,
+    return {"steps_per_second": config.steps / seconds,
+            "steps_per_cpu_second": config.steps / cpu, "view_messages": frames,
             "view_messages_per_second": frames / seconds if view else None}
 
 
@@ -125,15 +135,19 @@ def metrics_latency(folder: Path, long_steps: int, log_every: int, requests: int
     try:
         with httpx.Client(base_url=f"http://127.0.0.1:{port}") as client:
             rows = client.get(f"/api/runs/{run_id}/metrics").json()
-            since = rows[-11]["step"]
+            since = rows[-11]["step"] if len(rows) > 10 else -1
+            fields = ("step,dbns,actions_open,actions_full,actions_closed,landmarks,calls,"
+                      "bang_action,bang_calls,steps_per_second")
             full = _timed(client, f"/api/runs/{run_id}/metrics", requests)
+            dashboard = _timed(client, f"/api/runs/{run_id}/metrics?fields={fields}", requests)
             tail = _timed(client, f"/api/runs/{run_id}/metrics?since={since}", requests)
             size = len(client.get(f"/api/runs/{run_id}/metrics").content)
     finally:
         server.should_exit = True
         thread.join(10)
     return {"steps_logged": long_steps, "rows": len(rows), "response_bytes": size,
-            "run_seconds": run_seconds, "all_rows_ms": full, "last_10_rows_ms": tail}
+            "run_seconds": run_seconds, "all_rows_ms": full,
+            "all_rows_dashboard_fields_ms": dashboard, "last_10_rows_ms": tail}
 
 
 def _timed(client: httpx.Client, url: str, requests: int) -> dict:
@@ -175,20 +189,18 @@ def main() -> None:
 
 
 def _summary(results: dict) -> dict:
-    base = statistics.median(results["headless"])
-    logged = statistics.median(r["steps_per_second"] for r in results["logged"])
-    watched = statistics.median(r["steps_per_second"] for r in results["watched"])
-    return {
-        "steps": results["steps"],
-        "headless_steps_per_second": base,
-        "logged_steps_per_second": logged,
-        "watched_steps_per_second": watched,
-        "logged_vs_headless_percent": 100 * (logged / base - 1),
-        "watched_vs_headless_percent": 100 * (watched / base - 1),
-        "view_messages_per_second": statistics.median(
-            r["view_messages_per_second"] for r in results["watched"]),
-        "runs": results,
-    }
+    summary: dict = {"steps": results["steps"]}
+    for measure in ("steps_per_second", "steps_per_cpu_second"):
+        base = statistics.median(r[measure] for r in results["headless"])
+        summary[f"headless_{measure}"] = base
+        for kind in ("logged", "watched"):
+            value = statistics.median(r[measure] for r in results[kind])
+            summary[f"{kind}_{measure}"] = value
+            summary[f"{kind}_vs_headless_percent_{measure}"] = 100 * (value / base - 1)
+    summary["view_messages_per_second"] = statistics.median(
+        r["view_messages_per_second"] for r in results["watched"])
+    summary["runs"] = results
+    return summary
 
 
 if __name__ == "__main__":

@@ -6,6 +6,9 @@ const POLL_MS = 1000;
 const ACTIVE = new Set(["created", "running", "stopping"]);
 const COLOURS = ["#2a6fdb", "#e67e22", "#27ae60", "#8e44ad", "#c0392b", "#16a085", "#7f8c8d"];
 const PLOT_CONFIG = { responsive: true, displaylogo: false };
+// Only the columns the charts draw: a long run's rows are large (calls_total is left out).
+const METRIC_FIELDS = ["step", "dbns", "actions_open", "actions_full", "actions_closed",
+  "landmarks", "calls", "bang_action", "bang_calls", "steps_per_second"].join(",");
 
 const state = {
   runs: [],
@@ -184,7 +187,7 @@ async function fetchRunData(runId) {
   }
   const entry = state.data.get(runId);
   const [metrics, evaluations] = await Promise.all([
-    api(`/api/runs/${runId}/metrics?since=${entry.lastStep}`),
+    api(`/api/runs/${runId}/metrics?since=${entry.lastStep}&fields=${METRIC_FIELDS}`),
     api(`/api/runs/${runId}/evaluations?since=${entry.lastEvaluation}`),
   ]);
   if (metrics.length) {
@@ -335,10 +338,7 @@ function landmarkLineTraces(rows) {
 
 function actionNames(rows) {
   const names = new Set();
-  for (const row of rows.slice(-20)) {
-    Object.keys(row.calls_total || {}).forEach((n) => names.add(n));
-    Object.keys(row.calls || {}).forEach((n) => names.add(n));
-  }
+  for (const row of rows) Object.keys(row.calls || {}).forEach((n) => names.add(n));
   return [...names].sort();
 }
 

@@ -10,7 +10,7 @@ from collections.abc import AsyncIterator
 from typing import Annotated, Any
 
 import sqlite_utils
-from fastapi import APIRouter, Depends, Query, Request
+from fastapi import APIRouter, Depends, Query, Request, Response
 from fastapi.responses import JSONResponse, StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
@@ -32,10 +32,13 @@ EVENTS_LIFETIME = 300.0
 def metrics(
     run_id: int, database: Database, since: Since = -1,
     limit: Annotated[int | None, Query(gt=0)] = None,
-) -> list[dict[str, Any]]:
+    fields: Annotated[str | None, Query(description="comma-separated columns; default all")] = None,
+) -> Response:
     """Metrics rows with ``step > since`` (poll with the last step seen for live updates)."""
     runlog.get_run(database, run_id)
-    return runlog.metrics(database, run_id, since, limit)
+    chosen = [name.strip() for name in fields.split(",") if name.strip()] if fields else None
+    body = runlog.metrics_json(database, run_id, since, limit, chosen)
+    return Response(body, media_type="application/json")
 
 
 @router.get("/evaluations", response_model=list[Evaluation])

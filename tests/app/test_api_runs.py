@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import time
 
 import pytest
@@ -137,6 +138,7 @@ def test_beyond_the_run_limit_is_429_and_running_run_cannot_be_deleted(client, w
     deleted = client.delete(f"/api/runs/{first['id']}")
     assert deleted.status_code == 409
     assert "stop it before deleting it" in deleted.json()["detail"]
+    wait_for(lambda: status_of(client, second["id"]) == "running")
     halted = client.post(f"/api/runs/{second['id']}/stop").json()
     assert halted["status"] == "stopped", halted["error"]
     assert start(client, steps=100, evaluate_every=None)["status"] == "created"
@@ -158,3 +160,40 @@ def test_stop_during_an_evaluation_answers_202_stopping_then_stops(client, wait_
     evaluations = client.get(f"/api/runs/{run['id']}/evaluations").json()
     assert [e["step"] for e in evaluations] == [200]
     assert evaluations[0]["episodes"] == 150
+
+
+def test_a_run_going_in_another_process_cannot_be_stopped_or_deleted_here(client, app_settings):
+    from app.db import RunLog
+
+    log = RunLog(app_settings.db_path)
+    run_id = log.create_run({"steps": 10}, study_id=3, condition="transfer")
+    log.update_run(run_id, status="running", pid=os.getpid())
+    log.close()
+    stopped = client.post(f"/api/runs/{run_id}/stop")
+    assert stopped.status_code == 409
+    assert stopped.json() == {
+        "detail": f"run {run_id} is running in study 3, not in this server; stop it there"}
+    assert client.delete(f"/api/runs/{run_id}").status_code == 409
+    assert status_of(client, run_id) == "running"
+
+
+def test_metrics_fields_select_columns_and_unknown_ones_are_422(client, app_settings):
+    from app.db import RunLog
+
+    log = RunLog(app_settings.db_path)
+    run_id = log.create_run({"steps": 10})
+    for step in (100, 200):
+        log.log_metrics(run_id, {"step": step, "dbns": step // 100,
+                                 "landmarks": {"h_x": [0.5]}, "plan_stack": ["qa(bang, 1)"]})
+    log.close()
+    rows = client.get(f"/api/runs/{run_id}/metrics", params={"fields": "step,dbns,landmarks"})
+    assert rows.json() == [{"step": 100, "dbns": 1, "landmarks": {"h_x": [0.5]}},
+                           {"step": 200, "dbns": 2, "landmarks": {"h_x": [0.5]}}]
+    full = client.get(f"/api/runs/{run_id}/metrics", params={"since": 100}).json()
+    assert [row["step"] for row in full] == [200]
+    assert full[0]["plan_stack"] == ["qa(bang, 1)"]
+    assert full[0]["calls"] == {}
+    assert full[0]["steps_per_second"] is None
+    bad = client.get(f"/api/runs/{run_id}/metrics", params={"fields": "step,colour"})
+    assert bad.status_code == 422
+    assert bad.json()["detail"].startswith("fields: unknown column(s) colour of metrics")

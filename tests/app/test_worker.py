@@ -165,3 +165,43 @@ def test_shutdown_stops_every_worker(app_settings, wait_for):
     manager.shutdown()
     assert [pid_alive(pid) for pid in pids] == [False, False]
     assert [run_row(app_settings.db_path, i)["status"] for i in ids] == ["stopped", "stopped"]
+
+
+class _SlowStructureAgent:
+    """An agent stand-in whose structure takes 20 ms, as a large agent's does."""
+
+    def __init__(self):
+        self.structures = 0
+
+    def structure(self):
+        self.structures += 1
+        time.sleep(0.02)
+        return {"actions": [{"name": "qa(x_rl, 0)", "status": "open"}], "dbns": [], "landmarks": {}}
+
+
+class _LoopStandIn:
+    def __init__(self):
+        self.agent = _SlowStructureAgent()
+        self.t = 0
+
+
+def test_structure_is_taken_only_within_its_share_of_wall_time(tmp_path):
+    from app.worker import STRUCTURE_SHARE, Recorder
+
+    assert STRUCTURE_SHARE == 0.02
+    log = RunLog(tmp_path / "qlap.db")
+    run_id = log.create_run({"steps": 10})
+    recorder = Recorder(log, run_id)
+    loop = _LoopStandIn()
+    for step in range(100, 1100, 100):
+        recorder.progress(loop, {"step": step})
+    assert loop.agent.structures == 1  # 20 ms of structure buys 1 s before the next
+    recorder.progress(loop, {"step": 1100}, final=True)
+    assert loop.agent.structures == 2
+    database = runlog.connect(tmp_path / "qlap.db", readonly=True)
+    assert len(runlog.metrics(database, run_id)) == 11
+    assert runlog.get_run(database, run_id)["step"] == 1100
+    assert runlog.structure(database, run_id)["step"] == 1100
+    (change,) = runlog.rows_of(database, "action_changes", run_id)
+    assert (change["step"], change["action"], change["status"]) == (100, "qa(x_rl, 0)", "open")
+    log.close()
