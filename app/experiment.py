@@ -172,7 +172,8 @@ def open_study(db_path: str | Path, config: StudyConfig, name: str | None = None
         raise StudyError(
             f"study {name!r} exists with another config; resume it with --resume {record.id} "
             "or choose another --name")
-    if record.status == "running" and record.pid and process_alive(record.pid) and record.pid != os.getpid():
+    running = record.status == "running" and record.pid and record.pid != os.getpid()
+    if running and process_alive(record.pid):
         raise StudyError(f"study {name!r} is already running (pid {record.pid})")
     return record
 

@@ -159,7 +159,7 @@ def _colour(condition: str) -> str:
 
 
 def write_figure(figure: dict, out: Path, png: bool) -> list[Path]:
-    """``<key>.html`` (plotly.js beside it, so it works offline) and, with ``png``, ``<key>.png``."""
+    """``<key>.html`` (plotly.js beside it: works offline) and, with ``png``, ``<key>.png``."""
     plot = plotly_figure(figure)
     html = out / f"{figure['key']}.html"
     plot.write_html(html, include_plotlyjs="directory", full_html=True)

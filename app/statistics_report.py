@@ -16,7 +16,7 @@ import numpy as np
 from scipy import stats
 
 AREA_UNIT_STEPS = 10_000
-"""The area under the reward curve is measured in reward × (10 000 steps), one evaluation interval."""
+"""The area under the reward curve is in reward × (10 000 steps), one evaluation interval."""
 
 
 @dataclass(frozen=True)
@@ -62,7 +62,8 @@ def mean_curve(steps: Sequence[int], values: np.ndarray) -> Curve:
         present = column[~np.isnan(column)]
         means.append(float(present.mean()) if n else math.nan)
         errors.append(_stderr(present))
-    return Curve(tuple(int(s) for s in steps), tuple(means), tuple(errors), tuple(int(n) for n in counts))
+    return Curve(tuple(int(s) for s in steps), tuple(means), tuple(errors),
+                 tuple(int(n) for n in counts))
 
 
 def _stderr(values: np.ndarray) -> float:
@@ -91,7 +92,8 @@ def welch_test(first: str, a: np.ndarray, second: str, b: np.ndarray) -> WelchTe
     if a.size < 2 or b.size < 2:
         return None
     result = stats.ttest_ind(a, b, equal_var=False)
-    return WelchTest(first, second, float(result.statistic), float(result.pvalue), float(result.df))
+    return WelchTest(first, second, float(result.statistic), float(result.pvalue),
+                     float(result.df))
 
 
 def time_to_half_final(curve: Curve) -> int | None:
@@ -120,7 +122,7 @@ def format_mean(mean: float, stderr: float, digits: int = 2) -> str:
 
 
 def reward_table(curves: Mapping[str, Curve]) -> str:
-    """Markdown: evaluation reward at each step (rows), one column per condition (mean ± s.e., n)."""
+    """Markdown: evaluation reward at each step (rows), a column per condition (mean ± s.e., n)."""
     names = list(curves)
     steps = sorted({s for c in curves.values() for s in c.steps})
     lines = ["| step | " + " | ".join(names) + " |", "|---:|" + "---:|" * len(names)]
@@ -143,7 +145,8 @@ def summary_table(
     """Markdown: per condition, the area under the reward curve (mean ± s.e.) and the time to
     half the final reward; then the Welch test line."""
     lines = [
-        "| condition | agents | area under reward curve | final reward | first step at half the final reward |",
+        "| condition | agents | area under reward curve | final reward "
+        "| first step at half the final reward |",
         "|---|---:|---:|---:|---:|",
     ]
     for name, area in areas.items():

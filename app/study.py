@@ -100,7 +100,7 @@ def create_study(db_path: str | Path, name: str, config: dict) -> StudyRecord:
 
 
 def find_study(db_path: str | Path, key: int | str) -> StudyRecord:
-    """The study with id ``key`` (an int or digits) or name ``key``; :class:`StudyNotFound` if none."""
+    """The study named ``key``, else with id ``key``; :class:`StudyNotFound` if there is none."""
     with connect(db_path) as db:
         rows = list(db["studies"].rows_where("name = ?", [str(key)]))
         if not rows and str(key).isdigit():
@@ -167,7 +167,8 @@ def study_data(db_path: str | Path, record: StudyRecord) -> dict[str, ConditionD
     from app.experiment import StudyConfig, phase_offset
 
     config = StudyConfig.from_dict(record.config)
-    grid = tuple(config.evaluate_every * k for k in range(1, config.steps // config.evaluate_every + 1))
+    every = config.evaluate_every
+    grid = tuple(every * k for k in range(1, config.steps // every + 1))
     with connect(db_path) as db:
         return {
             c: _condition_data(db, record.id, c, phase_offset(config, c), grid)
@@ -196,9 +197,10 @@ def _agent_series(db, run_id: int, offset: int, grid) -> dict[str, list[float]]:
         "select step, mean_reward, baseline_mean_reward, success_rate from evaluations "
         "where run_id = ?", [run_id])}
     boundaries = [offset + s for s in grid]
+    marks = ",".join("?" * (len(boundaries) + 1))
     metrics = {r["step"]: r for r in db.query(
-        "select step, dbns, calls_total from metrics where run_id = ? and step in (%s)"
-        % ",".join("?" * (len(boundaries) + 1)), [run_id, offset, *boundaries])}
+        f"select step, dbns, calls_total from metrics where run_id = ? and step in ({marks})",
+        [run_id, offset, *boundaries])}
     out: dict[str, list[float]] = {name: [] for name in SERIES}
     previous = _calls(metrics.get(offset)) if offset else _NO_CALLS
     for boundary in boundaries:
@@ -216,7 +218,8 @@ def _agent_series(db, run_id: int, offset: int, grid) -> dict[str, list[float]]:
 
 
 _NO_CALLS: dict[str, float] = {
-    "bang_exploration": 0.0, "bang_subaction": 0.0, "hand_exploration": 0.0, "hand_subaction": 0.0,
+    "bang_exploration": 0.0, "bang_subaction": 0.0,
+    "hand_exploration": 0.0, "hand_subaction": 0.0,
 }
 
 

@@ -63,7 +63,8 @@ def test_conditions_are_the_papers():
     config = StudyConfig(steps=150_000)
     plain, transfer = run_config(config, "non-transfer", 0), run_config(config, "transfer", 0)
     assert (plain.steps, plain.hidden, plain.reveal_at) == (150_000, (), None)
-    assert (transfer.steps, transfer.hidden, transfer.reveal_at) == (300_000, ("bang", "z_f"), 150_000)
+    assert (transfer.steps, transfer.hidden) == (300_000, ("bang", "z_f"))
+    assert transfer.reveal_at == 150_000
     assert transfer.evaluate_after == 150_000 and plain.evaluate_after == 0
 
 

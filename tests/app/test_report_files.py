@@ -35,16 +35,17 @@ def logged(tmp_path):
                              study_id=record.id, condition=condition)
         offset = 20_000 if condition == "transfer" else 0
         if condition == "transfer":
-            log.log_metrics(run, {"step": 20_000, "dbns": 7, "calls_total": calls(0, (40, 5), (10, 5))})
+            log.log_metrics(run, {"step": 20_000, "dbns": 7,
+                                  "calls_total": calls(0, (40, 5), (10, 5))})
         log.log_metrics(run, {"step": offset + 10_000, "dbns": 9 + index,
                               "calls_total": calls(4, (10, 2), (1, 3))})
         log.log_metrics(run, {"step": offset + 10_500, "dbns": 99, "calls_total": {}})
         log.log_metrics(run, {"step": offset + 20_000, "dbns": 12,
                               "calls_total": calls(10, (12, 10), (1, 5))})
-        log.log_evaluation(run, offset + 10_000, {"mean_reward": first, "baseline_mean_reward": -3.0,
-                                                  "success_rate": 0.5})
-        log.log_evaluation(run, offset + 20_000, {"mean_reward": second, "baseline_mean_reward": -2.0,
-                                                  "success_rate": 1.0})
+        log.log_evaluation(run, offset + 10_000, {
+            "mean_reward": first, "baseline_mean_reward": -3.0, "success_rate": 0.5})
+        log.log_evaluation(run, offset + 20_000, {
+            "mean_reward": second, "baseline_mean_reward": -2.0, "success_rate": 1.0})
     log.close()
     return path, study.find_study(path, "hand-made")
 
