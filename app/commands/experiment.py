@@ -103,8 +103,9 @@ def _print(args, record, outcomes: list[dict], seconds: float) -> None:
     counts = {s: sum(o["status"] == s for o in outcomes) for s in ("finished", "failed")}
     failed = f", {counts['failed']} failed (their errors: GET /api/runs?study_id={record.id})" \
         if counts["failed"] else ""
+    where = f" --db {args.db}" if args.db else ""
     print(f"study {record.id} ({record.name}): {counts['finished']}/{len(outcomes)} agents "
-          f"finished{failed} in {seconds:.0f} s; report: qlap report {record.id}")
+          f"finished{failed} in {seconds:.0f} s; report: qlap report {record.id}{where}")
 
 
 class ProgressBars:
