@@ -1,0 +1,72 @@
+"""The study page in a real browser (Debian's Chromium driven by Playwright): a tiny study is
+started from the page's form, and its four figures and summary table appear (issue 6)."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+CHROMIUM = Path("/usr/bin/chromium")
+SCREENSHOT = Path(__file__).resolve().parents[2] / "out" / "tests" / "study_page.png"
+FIGURES = ("fig3_reward", "fig4_bang_calls", "fig5_hand_block_calls", "fig6_dbns")
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed"),
+]
+
+
+@pytest.fixture
+def server(app_settings):
+    import uvicorn
+
+    from app.main import create_app
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    app = create_app(app_settings)
+    uv = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
+                                       timeout_graceful_shutdown=2))
+    thread = threading.Thread(target=uv.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 30
+    while not uv.started:
+        assert time.monotonic() < deadline, "uvicorn did not start"
+        time.sleep(0.05)
+    yield f"http://127.0.0.1:{port}"
+    app.state.begin_closing()
+    uv.should_exit = True
+    thread.join(30)
+
+
+def test_a_study_started_from_the_page_shows_its_figures(server):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM),
+                                             args=["--no-sandbox", "--disable-gpu"])
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 1600})
+            page.goto(f"{server}/static/study.html")
+            for field, value in (("name", "page"), ("agents", "1"), ("steps", "1000"),
+                                 ("evaluate_every", "500"), ("episodes", "2")):
+                page.fill(f"#study-form [name={field}]", value)
+            page.click("#study-form button[type=submit]")
+            page.wait_for_function(
+                "document.getElementById('study-status').textContent.startsWith('finished')",
+                timeout=120_000)
+            page.wait_for_timeout(2500)  # one more poll draws the final curves
+            for key in FIGURES:
+                traces = page.eval_on_selector_all(f"#{key} .scatterlayer .trace", "t => t.length")
+                assert traces >= 2, key  # both conditions
+            rows = page.eval_on_selector_all("#summary table tr", "r => r.length")
+            assert rows == 3 + 3  # reward table (header + 2 steps) and summary (header + 2)
+            SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+            page.screenshot(path=str(SCREENSHOT), full_page=True)
+        finally:
+            browser.close()
