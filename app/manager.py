@@ -10,11 +10,13 @@ no orphans.  Routers call it; they never touch processes.
 from __future__ import annotations
 
 import os
+import shutil
 import threading
 import time
 from dataclasses import dataclass
 from multiprocessing.process import BaseProcess
 from multiprocessing.synchronize import Event
+from pathlib import Path
 from typing import Any
 
 from app import db as runlog
@@ -120,7 +122,7 @@ class RunManager:
                                          condition=condition, steps=config.steps)
             spec = WorkerSpec(
                 run_id=run_id, db_path=str(self.settings.db_path), config=config,
-                checkpoint_dir=str(self.settings.checkpoint_root / f"run-{run_id}"),
+                checkpoint_dir=str(self.checkpoint_dir(run_id)),
                 log_every=self.settings.log_every, view=self.settings.view,
                 view_fps=self.settings.view_fps, parent_pid=os.getpid(),
             )
@@ -170,7 +172,7 @@ class RunManager:
         self.reap()
 
     def delete(self, run_id: int) -> None:
-        """Remove a run that is not going, with everything it logged."""
+        """Remove a run that is not going, with everything it logged and its checkpoints."""
         with self._lock:
             self.reap()
             run = runlog.get_run(self.log.db, run_id)
@@ -178,6 +180,11 @@ class RunManager:
             if run_id in self._workers or (run["status"] in ACTIVE_STATUSES and elsewhere):
                 raise RunStillActive(run_id, run["status"])
             runlog.delete_run(self.log.db, run_id)
+            shutil.rmtree(self.checkpoint_dir(run_id), ignore_errors=True)
+
+    def checkpoint_dir(self, run_id: int) -> Path:
+        """Where this app's worker for ``run_id`` writes its checkpoints."""
+        return self.settings.checkpoint_root / f"run-{run_id}"
 
     def shutdown(self, timeout: float | None = None) -> None:
         """Stop every worker (stop event, then terminate) and the reaper; no orphans."""

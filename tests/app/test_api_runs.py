@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from pathlib import Path
 
 import pytest
 
@@ -47,8 +48,11 @@ def test_start_list_metrics_grow_stop_delete(client, wait_for):
     assert again.status_code == 409
     assert again.json() == {"detail": f"run {run['id']} is stopped, not running"}
 
+    checkpoints = Path(body["checkpoint"]).parent
+    assert checkpoints.is_dir()
     assert client.delete(f"/api/runs/{run['id']}").status_code == 204
     assert client.get(f"/api/runs/{run['id']}").status_code == 404
+    assert not checkpoints.exists()
 
 
 def test_finished_run_exports_and_structure(client, wait_for):

@@ -84,14 +84,21 @@ def test_dashboard_starts_a_run_and_shows_it_live(server):
             viser = page.frame_locator("#viser")
             viser.locator("canvas").first.wait_for(timeout=60_000)
             viser.get_by_text("Connected").first.wait_for(timeout=60_000)
-            viser.get_by_text("exploring").first.wait_for(timeout=30_000)
 
             status = page.inner_text("#selected-status")
             assert "updated" in status
-            points_before = page.evaluate("document.getElementById('chart-dbns').data[0].x.length")
-            time.sleep(1.5)
-            points_after = page.evaluate("document.getElementById('chart-dbns').data[0].x.length")
-            assert points_after > points_before, "the chart did not update within 1.5 s"
+            page.wait_for_function(  # the page refreshes at least once a second
+                f"!document.getElementById('selected-status').textContent"
+                f".endsWith({status.split('updated')[1]!r})", timeout=1500)
+            points = page.evaluate("document.getElementById('chart-dbns').data[0].x.length")
+            page.wait_for_function(  # the agent pauses to learn every 2000 steps: allow that
+                f"document.getElementById('chart-dbns').data[0].x.length > {points}",
+                timeout=15_000)
+            page.evaluate("Plotly.relayout('chart-dbns', {'xaxis.range': [0, 1234]})")
+            time.sleep(2.1)  # two polls, each redrawing every chart
+            zoom = page.evaluate("document.getElementById('chart-dbns').layout.xaxis.range")
+            assert zoom == [0, 1234], "a redraw lost the user's zoom"
+            page.evaluate("Plotly.relayout('chart-dbns', {'xaxis.autorange': true})")
             page.screenshot(path=str(SCREENSHOT_DIR / "dashboard.png"), full_page=True)
 
             page.click("#runs tbody tr.selected button[data-action=stop]")
