@@ -169,7 +169,7 @@ def metrics_row(run_id: int, snapshot: Mapping[str, Any]) -> dict[str, Any]:
         "landmarks": _dumps(landmarks),
         "calls": _dumps(calls),
         "calls_total": _dumps(calls_total or {}),
-        "bang_action": None if "bang_action" not in snapshot else int(bool(snapshot["bang_action"])),
+        "bang_action": _flag(snapshot.get("bang_action")),
         "bang_calls": _interval_total(snapshot.get("bang_calls"))[0],
         "bang_calls_total": _interval_total(snapshot.get("bang_calls"))[1],
         "exploration_action": _text(snapshot.get("exploration_action")),
@@ -185,6 +185,10 @@ def _count(value: Any) -> int:
     if isinstance(value, int | float):
         return int(value)
     return len(value)
+
+
+def _flag(value: Any) -> int | None:
+    return None if value is None else int(bool(value))
 
 
 def _interval_total(value: Any) -> tuple[int | None, int | None]:
@@ -352,6 +356,13 @@ def metrics(
         sql += " limit ?"
         params.append(limit)
     return [_decode(row) for row in db.query(sql, params)]
+
+
+def latest_metrics(db: sqlite_utils.Database, run_id: int) -> dict[str, Any] | None:
+    """A run's last metrics row, or ``None``."""
+    rows = list(db.query("select * from metrics where run_id = ? order by step desc limit 1",
+                         [run_id]))
+    return _decode(rows[0]) if rows else None
 
 
 class UnknownColumns(ValueError):

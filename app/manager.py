@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from multiprocessing.process import BaseProcess
 from multiprocessing.synchronize import Event
 from pathlib import Path
-from typing import Any
 
 from app import db as runlog
 from app.db import ACTIVE_STATUSES, RunLog, RunNotFound

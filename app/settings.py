@@ -8,7 +8,7 @@
 | ``QLAP_LOG_EVERY`` | ``500`` | steps between metrics rows |
 | ``QLAP_VIEW`` | ``1`` | ``0`` runs workers without the viser 3D view |
 | ``QLAP_VIEW_FPS`` | ``30`` | most frames a second the 3D view sends, in wall time |
-| ``QLAP_STOP_TIMEOUT`` | ``60`` | seconds a stopping worker gets (to end an evaluation) before it is terminated |
+| ``QLAP_STOP_TIMEOUT`` | ``60`` | seconds a stopping worker gets before it is terminated |
 """
 
 from __future__ import annotations

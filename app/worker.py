@@ -69,7 +69,8 @@ class Watch:
 
 
 class Recorder:
-    """Turns the loop's progress into log rows: metrics, landmark and action changes.
+    """Turns the loop's progress into log rows: metrics, landmark and action changes (motor
+    actions, closed from the start, are left out of the changes, as from the status counts).
 
     A metrics row every interval is cheap; the agent's full structure (every DBN, plan and
     action) grows with the agent, so it is taken only while it costs at most
@@ -119,7 +120,7 @@ class Recorder:
         self.landmarks = {variable: list(values) for variable, values in landmarks.items()}
 
     def _action_changes(self, step: int, actions: list[Mapping[str, Any]]) -> None:
-        now = {str(_action_name(a)): str(a.get("status")) for a in actions}
+        now = {str(a["name"]): str(a["status"]) for a in actions if not a.get("motor")}
         for name, status in now.items():
             previous = self.action_status.get(name)
             if status != previous:
@@ -128,10 +129,6 @@ class Recorder:
             self.log.log_action_change(self.run_id, step, name, "deleted",
                                        self.action_status[name])
         self.action_status = now
-
-
-def _action_name(action: Mapping[str, Any]) -> Any:
-    return action.get("name") or action.get("event") or action.get("id")
 
 
 def run_worker(spec: WorkerSpec, stop_event: Event | None = None) -> str:

@@ -23,25 +23,16 @@ def _latest(database: sqlite_utils.Database, run_id: int) -> tuple[int | None, d
 
 @router.get("/landmarks", response_model=Landmarks)
 def landmarks(run_id: int, database: Database) -> Landmarks:
-    """Each variable's landmarks now, and every landmark change so far (QLAP.md §5)."""
-    step, learned = _latest(database, run_id)
-    current = learned.get("landmarks")
-    if current is None:
-        last = runlog.metrics(database, run_id, since=(step or 0) - 1)
-        current = last[-1]["landmarks"] if last else {}
-    if isinstance(current, list):
-        current = _landmarks_by_variable(current)
+    """Each variable's landmarks now, and every landmark change so far (QLAP.md §5).
+
+    From the last metrics row (logged every interval), which is fresher than the structure.
+    """
+    runlog.get_run(database, run_id)
+    last = runlog.latest_metrics(database, run_id)
     changes = runlog.rows_of(database, "landmark_changes", run_id)
-    return Landmarks(step=step, landmarks=current, changes=changes)
-
-
-def _landmarks_by_variable(items: list[dict[str, Any]]) -> dict[str, list[float]]:
-    by_variable: dict[str, list[float]] = {}
-    for item in items:
-        values = item.get("values", [item.get("value")])
-        by_variable.setdefault(str(item.get("variable")), []).extend(
-            float(v) for v in values if v is not None)
-    return by_variable
+    if last is None:
+        return Landmarks(step=None, landmarks={}, changes=changes)
+    return Landmarks(step=last["step"], landmarks=last["landmarks"] or {}, changes=changes)
 
 
 @router.get("/actions", response_model=Actions)

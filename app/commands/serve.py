@@ -20,7 +20,8 @@ VIEW_WAIT = 120.0
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8000, help="port to bind (default 8000)")
-    parser.add_argument("--db", default=None, help="SQLite log (default $QLAP_DB or ./data/qlap.db)")
+    parser.add_argument("--db", default=None,
+                        help="SQLite log (default $QLAP_DB or ./data/qlap.db)")
     parser.add_argument("--no-run", action="store_true", help="do not start the default run")
     parser.add_argument("--seed", type=int, default=0, help="seed of the default run (default 0)")
     parser.add_argument("--steps", type=int, default=150_000,
