@@ -7,7 +7,7 @@ period and the babbling phase are scaled down.
 """
 
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -23,12 +23,17 @@ X_UP = Event("x'", 0.0, math.inf)
 X_DOWN = Event("x'", -math.inf, 0.0)
 LIGHT_OFF = Event("light", 0.0, 0.0)
 
+# The perception layer gates new context variables by evidence; the switch's DBNs need the
+# context `light` within a few scaled-down periods, so the gate is opened here where it exists.
+_OPEN_GATES = {name: 0.0 for name in ("min_context_evidence",)
+               if name in {f.name for f in fields(Params)}}
 FAST = replace(
     Params(),
     learning_period=500,
     babble_only_steps=3000,
     min_landmark_gain=10.0,             # no context landmarks
     min_event_landmark_probability=1.1,  # no event landmarks
+    **_OPEN_GATES,
 )
 
 
