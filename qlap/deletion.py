@@ -7,7 +7,10 @@ losing its last plan, plans whose antecedent action is gone) to :class:`qlap.age
 (b) a DBN that has not become a plan ``dbn_plan_deadline`` steps after it was created;
 (c) when the action is not closed, a plan whose reliability is below ``min_plan_reliability``
     in every context value (values with at least ``min_context_count`` trials; a plan with no
-    such value is kept until it has evidence).
+    such value is kept until it has evidence).  Reliability is read two ways [ours]: the DBN's
+    CPT, and the plan's own record of successes by the context value it was started in.  The
+    second catches plans whose DBN is reliable only in a context value the plan cannot reach
+    (seen: ``⟨z_f' : y_tb'→+ ⇒ e_t'→−⟩``, reliable while a new block settles, 0 of 95 as a plan).
 """
 
 from __future__ import annotations
@@ -59,7 +62,9 @@ def unreliable_plans(
         dbn = dbns.get(plan_id)
         if action is None or dbn is None or action.status(params) == CLOSED:
             continue
-        if never_reliable(dbn, params):
+        if never_reliable(dbn, params) or plan.never_reliable(
+            params.min_context_count, params.min_plan_reliability
+        ):
             doomed.append(plan_id)
     return doomed
 

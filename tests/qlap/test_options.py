@@ -82,3 +82,19 @@ def test_round_trips():
     assert Plan.from_dict(plan.to_dict()).to_dict() == plan.to_dict()
     frame = PlanFrame(H_PLUS, 7, 3, 153, True, ((1,), Y_LOW, 5), None, None, 1)
     assert PlanFrame.from_dict(frame.to_dict()) == frame
+
+
+def test_plan_record_by_starting_state_and_never_reliable():
+    params = Params()
+    plan = _plan()
+    for _ in range(18):
+        plan.record(False, params, (0,))
+    assert not plan.never_reliable(10, 0.05)  # 1/20 is not below 0.05
+    plan.record(False, params, (0,))
+    assert plan.never_reliable(10, 0.05)      # 1/21 is
+    plan.record(True, params, (1,))
+    assert plan.never_reliable(10, 0.05)      # state (1,) has too few attempts to count
+    assert plan.record_by_state == {(0,): [0, 19], (1,): [1, 1]}
+    assert Plan.from_dict(plan.to_dict()).record_by_state == plan.record_by_state
+    plan.reset(("y",))
+    assert plan.record_by_state == {}
