@@ -107,6 +107,8 @@ class Action:
         self.attempts += 1
         self.successes += int(success)
         self.success_rate += params.success_rate_decay * (float(success) - self.success_rate)
+        if self.outcomes.maxlen != 2 * params.iac_window:
+            self.outcomes = deque(self.outcomes, maxlen=2 * params.iac_window)
         self.outcomes.append(int(success))
 
     def reliably_achievable(self, params: Params) -> bool:
