@@ -157,3 +157,22 @@ def test_the_real_world_runs_a_short_loop():
         snapshot = loop.snapshot()
     assert snapshot["step"] == 300 and snapshot["exploration_action"] == "babble"
     assert set(snapshot["landmarks"]) >= {"u_x", "u_y", "h_x", "x_rl"}
+
+
+def test_qlap_run_prints_a_json_summary_and_writes_checkpoints(tmp_path, capsys):
+    pytest.importorskip("pybullet")
+    from app.cli import main
+
+    code = main(["run", "--steps", "400", "--seed", "2", "--evaluate-every", "200",
+                 "--episodes", "2", "--checkpoint-dir", str(tmp_path), "--json", "--quiet"])
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["step"] == 400 and [e["step"] for e in summary["evaluations"]] == [200, 400]
+    assert (tmp_path / "step-400.json").exists() and (tmp_path / "runloop.json").exists()
+
+
+def test_qlap_run_refuses_resume_without_a_folder(capsys):
+    from app.cli import main
+
+    assert main(["run", "--resume", "--steps", "10"]) == 2
+    assert "--resume needs --checkpoint-dir" in capsys.readouterr().err
