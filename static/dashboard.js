@@ -18,6 +18,8 @@ const state = {
   chosenAction: null,
   viserUrl: null,
   busy: false,
+  refreshes: 0,
+  drawnView: null,
 };
 
 async function api(path, options = {}) {
@@ -166,8 +168,17 @@ async function refresh() {
     }
     for (const id of [...state.compare]) if (!ids.has(id)) state.compare.delete(id);
     renderRuns();
-    await Promise.all(watchedIds().map(fetchRunData));
-    draw();
+    const grown = await Promise.all(watchedIds().map(fetchRunData));
+    const view = JSON.stringify([state.selected, [...state.compare].sort(), state.chosenAction,
+      state.runs.map((run) => [run.id, run.status, run.name])]);
+    if (grown.some(Boolean) || view !== state.drawnView) {
+      draw();  // redrawing eight charts is the costly part: only when something changed
+      state.drawnView = view;
+    } else {
+      drawSelected();
+    }
+    state.refreshes += 1;
+    document.body.dataset.refreshes = String(state.refreshes);
   } catch (error) {
     document.getElementById("selected-status").textContent = `cannot reach the server: ${error.message}`;
   } finally {
@@ -198,6 +209,7 @@ async function fetchRunData(runId) {
     entry.evaluations.push(...evaluations);
     entry.lastEvaluation = evaluations[evaluations.length - 1].step;
   }
+  return metrics.length > 0 || evaluations.length > 0;
 }
 
 // --- drawing ------------------------------------------------------------------------------
@@ -272,11 +284,23 @@ function drawSelected() {
   setViser(run.viser_url, run);
 }
 
+// The 3D view renders WebGL continuously; served from the same site as this page, Chromium puts
+// it in this page's renderer thread, where it delays the charts' updates. Naming the other of
+// 127.0.0.1 / localhost makes it cross-site, so it gets a renderer process of its own.
+function crossSite(url) {
+  const view = new URL(url);
+  if (view.hostname === location.hostname) {
+    if (location.hostname === "127.0.0.1") view.hostname = "localhost";
+    else if (location.hostname === "localhost") view.hostname = "127.0.0.1";
+  }
+  return view.toString();
+}
+
 function setViser(url, run) {
   const frame = document.getElementById("viser");
   const note = document.getElementById("viser-note");
   if (url !== state.viserUrl) {
-    frame.src = url || "about:blank";
+    frame.src = url ? crossSite(url) : "about:blank";
     state.viserUrl = url;
   }
   if (url) note.textContent = `live at ${url}`;
@@ -397,5 +421,11 @@ document.getElementById("calls-action").addEventListener("change", (event) => {
 });
 
 setUpForm().catch((error) => showMessage(error.message));
-refresh();
-setInterval(refresh, POLL_MS);
+async function poll() {
+  const started = performance.now();
+  await refresh();
+  document.body.dataset.refreshMs = String(Math.round(performance.now() - started));  // tests
+  setTimeout(poll, Math.max(0, POLL_MS - (performance.now() - started)));
+}
+
+poll();

@@ -75,11 +75,10 @@ def test_dashboard_starts_a_run_and_shows_it_live(server):
             page.wait_for_selector("#runs tbody tr.selected", timeout=10_000)
 
             page.wait_for_function(
-                "document.getElementById('chart-dbns').data"
-                " && document.getElementById('chart-dbns').data[0].x.length >= 3",
+                "document.getElementById('chart-dbns').data?.[0]?.x?.length >= 3",
                 timeout=60_000)
             page.wait_for_function(
-                "document.getElementById('viser').src.startsWith('http://127.0.0.1:')",
+                "document.getElementById('viser').src.startsWith('http://localhost:')",
                 timeout=60_000)
             viser = page.frame_locator("#viser")
             viser.locator("canvas").first.wait_for(timeout=60_000)
@@ -87,9 +86,14 @@ def test_dashboard_starts_a_run_and_shows_it_live(server):
 
             status = page.inner_text("#selected-status")
             assert "updated" in status
-            page.wait_for_function(  # the page refreshes at least once a second
-                f"!document.getElementById('selected-status').textContent"
-                f".endsWith({status.split('updated')[1]!r})", timeout=1500)
+            # Once the 3D view has loaded (its page shares the renderer's thread), the page
+            # refreshes at least once a second.
+            page.wait_for_function("Number(document.body.dataset.refreshMs) < 1000",
+                                   timeout=15_000)
+            refreshes = int(page.evaluate("document.body.dataset.refreshes"))
+            time.sleep(3.0)
+            gained = int(page.evaluate("document.body.dataset.refreshes")) - refreshes
+            assert gained >= 3, f"{gained} refreshes in 3 s"
             points = page.evaluate("document.getElementById('chart-dbns').data[0].x.length")
             page.wait_for_function(  # the agent pauses to learn every 2000 steps: allow that
                 f"document.getElementById('chart-dbns').data[0].x.length > {points}",

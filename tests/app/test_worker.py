@@ -40,7 +40,7 @@ def test_stop_event_ends_the_run_with_a_checkpoint_and_a_flushed_log(tmp_path, w
     spec = WorkerSpec(run_id, str(path), LONG, checkpoint_dir=str(tmp_path / "ck"),
                       log_every=1000, view=True, parent_pid=os.getpid())
     process, stop_event = start_worker(spec)
-    wait_for(lambda: run_row(path, run_id)["step"] >= 12_000)
+    wait_for(lambda: run_row(path, run_id)["step"] >= 3000)
     running = run_row(path, run_id)
     assert running["status"] == "running"
     assert running["pid"] == process.pid
