@@ -418,12 +418,22 @@ def delete_run(db: sqlite_utils.Database, run_id: int) -> None:
         db.execute("delete from runs where id = ?", [run_id])
 
 
-def mark_interrupted(db: sqlite_utils.Database, is_alive: Callable[[int], bool]) -> list[int]:
-    """Mark runs left active by a process that is gone as ``interrupted``; return their ids."""
+def mark_interrupted(
+    db: sqlite_utils.Database, is_alive: Callable[[int], bool], grace: float = 60.0
+) -> list[int]:
+    """Mark runs left active by a process that is gone as ``interrupted``; return their ids.
+
+    A run with no pid yet counts as gone only ``grace`` seconds after it was created: another
+    process (a study's) may be between creating its row and starting it.
+    """
     placeholders = ",".join("?" for _ in ACTIVE_STATUSES)
-    rows = list(db.query(f"select id, pid from runs where status in ({placeholders})",
-                         list(ACTIVE_STATUSES)))
-    dead = [row["id"] for row in rows if row["pid"] is None or not is_alive(row["pid"])]
+    rows = list(db.query(
+        f"select id, pid, created_at from runs where status in ({placeholders})",
+        list(ACTIVE_STATUSES)))
+    now = time.time()
+    dead = [row["id"] for row in rows
+            if (row["pid"] is None and now - row["created_at"] > grace)
+            or (row["pid"] is not None and not is_alive(row["pid"]))]
     with db.atomic():
         for run_id in dead:
             db["runs"].update(run_id, {

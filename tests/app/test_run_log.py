@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
 
 from app import db as runlog
@@ -133,9 +135,13 @@ def test_runs_of_dead_processes_become_interrupted(log):
     log.update_run(alive, pid=111, status="running")
     log.update_run(dead, pid=222, status="running")
     log.set_status(done, "finished")
-    assert runlog.mark_interrupted(log.db, lambda pid: pid == 111) == [dead]
+    just_created = log.create_run({"steps": 10})
+    long_created = log.create_run({"steps": 10})
+    log.update_run(long_created, created_at=time.time() - 120)
+    assert runlog.mark_interrupted(log.db, lambda pid: pid == 111) == [dead, long_created]
     statuses = {row["id"]: row["status"] for row in runlog.list_runs(log.db)}
-    assert statuses == {alive: "running", dead: "interrupted", done: "finished"}
+    assert statuses == {alive: "running", dead: "interrupted", done: "finished",
+                        just_created: "created", long_created: "interrupted"}
 
 
 def test_list_runs_of_one_study(log):

@@ -65,3 +65,23 @@ def test_serve_prints_urls_and_ctrl_c_leaves_no_orphans_with_a_live_stream_open(
     assert took < 10, f"the server took {took:.1f} s to stop"
     assert not pid_alive(worker_pid)
     assert runlog.get_run(database, 1)["status"] == "stopped"
+
+
+def test_serve_on_a_busy_port_is_a_one_line_error(tmp_path, capsys):
+    from app.cli import main
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        assert main(["serve", "--port", str(port), "--db", str(tmp_path / "q.db")]) == 2
+    error = capsys.readouterr().err
+    assert error.startswith(f"qlap serve: error: cannot bind 127.0.0.1:{port} (")
+    assert error.endswith("choose another with --port\n")
+
+
+def test_serve_rejects_a_bad_step_budget(tmp_path, capsys):
+    from app.cli import main
+
+    assert main(["serve", "--steps", "0", "--db", str(tmp_path / "q.db")]) == 2
+    assert capsys.readouterr().err == "qlap serve: error: --steps must be at least 1, not 0\n"
