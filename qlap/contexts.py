@@ -57,15 +57,18 @@ def choose_context_variable(
     min_count: int,
     min_entropy_gain: float,
     min_reliability_gain: float,
+    min_evidence: float = 0.0,
 ) -> ContextChoice | None:
     """Pick the candidate that most improves the DBN, if any improves it enough (§4).
 
     ``counts[row, w, value, TRIALS|SUCCESSES]`` are the trials and successes gathered since
     the last restart, by current context value (``row``), candidate variable ``w`` and its
     value.  Each candidate is compared with its own marginal over its values, so a column
-    that started later (a revealed variable) is judged on the same trials.  The score is
-    the larger of the two gains, each divided by its threshold; a candidate qualifies when
-    one gain reaches its threshold.
+    that started later (a revealed variable) is judged on the same trials.  The candidate
+    that lowers the entropy most wins (ranked by the rise in brel instead, a rare context
+    value with a high rel such as "the block is already moving" beat the causes); it
+    qualifies when one gain reaches its threshold and the evidence, trials × entropy drop in nats (half the
+    likelihood-ratio statistic), reaches ``min_evidence``.
     """
     trials = counts[..., TRIALS].astype(float)
     successes = counts[..., SUCCESSES].astype(float)
@@ -77,13 +80,13 @@ def choose_context_variable(
     new_brel = best_reliability(successes, trials, min_count, axis=(0, 2))
     entropy_gain = base_entropy - new_entropy
     reliability_gain = new_brel - base_brel
-    qualifies = allowed & (base_trials.sum(axis=0) > 0) & (
+    evidence = base_trials.sum(axis=0) * entropy_gain * np.log(2.0)
+    qualifies = allowed & (base_trials.sum(axis=0) > 0) & (evidence >= min_evidence) & (
         (entropy_gain >= min_entropy_gain) | (reliability_gain >= min_reliability_gain)
     )
     if not qualifies.any():
         return None
-    score = np.maximum(entropy_gain / min_entropy_gain, reliability_gain / min_reliability_gain)
-    best = int(np.argmax(np.where(qualifies, score, -np.inf)))
+    best = int(np.argmax(np.where(qualifies, entropy_gain, -np.inf)))
     return ContextChoice(best, float(entropy_gain[best]), float(reliability_gain[best]),
                          float(new_brel[best]))
 

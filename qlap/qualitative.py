@@ -14,6 +14,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
+import numpy as np
+
 from qlap.params import Params
 
 QualitativeKind = Literal["magnitude", "direction", "motor", "nominal"]
@@ -52,6 +54,20 @@ def interval_index(landmarks: Sequence[float], x: float, tolerance: float) -> in
     if position > 0 and x - landmarks[position - 1] <= tolerance:
         return 2 * position - 1
     return 2 * position
+
+
+def interval_indices(landmarks: Sequence[float], xs: np.ndarray, tolerance: float) -> np.ndarray:
+    """:func:`interval_index` of many readings at once."""
+    marks = np.asarray(landmarks, dtype=float)
+    position = np.searchsorted(marks, xs, side="left")
+    index = 2 * position
+    if len(marks):
+        above = marks[np.minimum(position, len(marks) - 1)]
+        at_above = (position < len(marks)) & (above - xs <= tolerance)
+        below = marks[np.maximum(position - 1, 0)]
+        at_below = (position > 0) & (xs - below <= tolerance)
+        index = np.where(at_above, 2 * position + 1, np.where(at_below, 2 * position - 1, index))
+    return index
 
 
 def value_bounds(landmarks: Sequence[float], index: int) -> tuple[float, float]:
@@ -119,6 +135,11 @@ class QualitativeVariable:
         if self.kind == NOMINAL:
             return self.codes.index(min(self.codes, key=lambda c: abs(c - x)))
         return interval_index(self.landmarks, x, self.tolerance)
+
+    def indices(self, xs: np.ndarray) -> np.ndarray:
+        """:meth:`index` of many magnitude or motor readings at once."""
+        assert self.learns_landmarks, "vectorised indices are for magnitude and motor variables"
+        return interval_indices(self.landmarks, xs, self.tolerance)
 
     def direction_index(self, change: float) -> int:
         """The direction-of-change value of a change per step, with its dead-band (§1)."""

@@ -10,6 +10,7 @@ machine-readable output.  Several seeds (``--seeds 0,1,2,3,4``) are run one afte
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import time
@@ -36,11 +37,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def babble(rng: np.random.Generator, motors: Sequence[str], params) -> Iterator[dict[str, float]]:
-    """Motor babble (QLAP.md §8): uniform values in [−1, 1], each held 5..20 steps."""
-    while True:
-        command = {name: float(rng.uniform(-1.0, 1.0)) for name in motors}
-        for _ in range(int(rng.integers(params.babble_min_steps, params.babble_max_steps + 1))):
-            yield command
+    """Motor babble (QLAP.md §8): uniform values in [−1, 1], each held 5..20 steps.
+
+    Each motor keeps its own hold timer, as the agent's babble does (``qlap.exploration``):
+    motors changed together would make every change of ``u_x`` look like a cause of
+    ``u_y``'s effects.
+    """
+    command = dict.fromkeys(motors, 0.0)
+    until = dict.fromkeys(motors, 0)
+    for t in itertools.count():
+        for name in sorted(motors):
+            if t >= until[name]:
+                command[name] = float(rng.uniform(-1.0, 1.0))
+                until[name] = t + int(rng.integers(params.babble_min_steps,
+                                                   params.babble_max_steps + 1))
+        yield dict(command)
 
 
 def learning_step(model, t: int) -> None:
@@ -128,7 +139,8 @@ class FallWatch:
             return
         if self.previous is not None and self.previous >= TABLE_TOP - 0.1 > z:
             edge = min(self.EDGES, key=lambda name: reading[name])
-            self.falls.append((edge, float(reading[edge])))
+            if reading[edge] < 0.0:  # over the edge: a fall, not a tilt while pushed
+                self.falls.append((edge, float(reading[edge])))
         self.previous = z
 
 
