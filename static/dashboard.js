@@ -20,6 +20,7 @@ const state = {
   busy: false,
   refreshes: 0,
   drawnView: null,
+  bin: 5000,
 };
 
 async function api(path, options = {}) {
@@ -252,8 +253,8 @@ function draw() {
     layout("Landmark positions (latest)", { xaxis: { title: { text: "value" } }, showlegend: false }),
     PLOT_CONFIG);
   drawCalls(rows, steps);
-  drawOverlay("chart-bang", "calls of qa(bang, true) per interval", bangCalls, "calls",
-    "qa(bang, true) does not exist yet");
+  drawOverlay("chart-bang", "Calls of qa(bang, 1)", bangCalls, binTitle(),
+    "qa(bang, 1) does not exist yet", true);
   drawRewards();
   drawOverlay("chart-speed", "Steps per second", (m) => m.steps_per_second, "steps/s");
 }
@@ -318,12 +319,13 @@ function runName(runId) {
   return run ? runLabel(run) : `#${runId}`;
 }
 
-function drawOverlay(id, title, value, yTitle, missing = null) {
+function drawOverlay(id, title, value, yTitle, missing = null, bin = false) {
   const traces = overlayIds().map((runId, index) => {
     const rows = (state.data.get(runId)?.metrics || []).filter((row) => value(row) !== null);
+    const points = bin ? binned(rows, value) : { x: rows.map((row) => row.step), y: rows.map(value) };
     return {
-      x: rows.map((row) => row.step), y: rows.map(value), name: runName(runId),
-      mode: "lines", line: { color: COLOURS[index % COLOURS.length] },
+      ...points, name: runName(runId), mode: bin ? "lines+markers" : "lines",
+      line: { color: COLOURS[index % COLOURS.length] },
     };
   });
   const note = !hasPoints(traces) ? emptyNote(missing || "no data yet") : {};
@@ -378,12 +380,30 @@ function drawCalls(rows, steps) {
   }
   if (state.chosenAction) select.value = state.chosenAction;
   const action = state.chosenAction;
-  const calls = (row, kind) => (action && row.calls?.[action]?.[kind]) || 0;
+  const calls = (kind) => (row) => (action && row.calls?.[action]?.[kind]) || 0;
   Plotly.react("chart-calls", [
-    { x: steps, y: rows.map((row) => calls(row, "exploration")), name: "exploration", mode: "lines" },
-    { x: steps, y: rows.map((row) => calls(row, "subaction")), name: "subaction", mode: "lines" },
+    { ...binned(rows, calls("exploration")), name: "exploration", mode: "lines+markers" },
+    { ...binned(rows, calls("subaction")), name: "subaction", mode: "lines+markers" },
   ], layout(action ? `Calls of ${action}` : "Calls (no actions yet)",
-    { yaxis: { title: { text: "calls per interval" } } }), PLOT_CONFIG);
+    { yaxis: { title: { text: binTitle() } } }), PLOT_CONFIG);
+}
+
+// Sums of value(row) over bins of state.bin steps, each plotted at its bin's last step: calls
+// per logging interval are few and noisy; the paper's Figs. 4 and 5 count over longer spans.
+function binned(rows, value) {
+  const sums = new Map();
+  for (const row of rows) {
+    const y = value(row);
+    if (y === null || y === undefined) continue;
+    const end = Math.ceil(row.step / state.bin) * state.bin;
+    sums.set(end, (sums.get(end) || 0) + y);
+  }
+  const x = [...sums.keys()].sort((a, b) => a - b);
+  return { x, y: x.map((end) => sums.get(end)) };
+}
+
+function binTitle() {
+  return `calls per ${state.bin.toLocaleString()} steps`;
 }
 
 function bangCalls(row) {
@@ -414,6 +434,11 @@ function drawRewards() {
   Plotly.react("chart-reward", traces, layout("Evaluation reward (mean ± s.e.)",
     { yaxis: { title: { text: "reward" } }, ...note }), PLOT_CONFIG);
 }
+
+document.getElementById("calls-bin").addEventListener("change", (event) => {
+  state.bin = Number(event.target.value);
+  draw();
+});
 
 document.getElementById("calls-action").addEventListener("change", (event) => {
   state.chosenAction = event.target.value;
