@@ -89,12 +89,16 @@ def _named_error(code: int):
 
 async def _validation_error(request: Request, error: RequestValidationError) -> JSONResponse:
     problems = error.errors()
-    message = "; ".join(
-        f"{'.'.join(str(part) for part in p['loc'] if part != 'body')}: {p['msg']}"
-        for p in problems
-    )
+    message = "; ".join(f"{_field(p)}: {p['msg']}" for p in problems)
     detail = [{k: v for k, v in p.items() if k in ("loc", "msg", "type")} for p in problems]
     return JSONResponse({"detail": detail, "message": message}, status_code=422)
+
+
+def _field(problem: dict) -> str:
+    """``("body", "steps")`` → ``steps``; the body itself (not an object, bad JSON) → ``body``."""
+    if problem.get("type") == "json_invalid":
+        return "body"
+    return ".".join(str(part) for part in problem["loc"] if part != "body") or "body"
 
 
 def _serve_files(app: FastAPI) -> None:

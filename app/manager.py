@@ -125,7 +125,11 @@ class RunManager:
                 log_every=self.settings.log_every, view=self.settings.view,
                 view_fps=self.settings.view_fps, parent_pid=os.getpid(),
             )
-            process, stop_event = start_worker(spec)
+            try:
+                process, stop_event = start_worker(spec)
+            except Exception as error:
+                self.log.set_status(run_id, "failed", error=f"the worker did not start: {error}")
+                raise
             self._workers[run_id] = Worker(run_id, process, stop_event)
             return run_id
 

@@ -187,16 +187,16 @@ def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch
     _final_progress(loop, recorder)
     if watch.reason is None:
         return "finished"
-    if watch.reason == "stopped":
-        _final_checkpoint(spec, loop, log)
+    _final_checkpoint(spec, loop, log)  # stopped or orphaned: either way, resumable
     return watch.reason
 
 
 def _final_checkpoint(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> None:
-    """Checkpoint a stopped run; a failure is logged as its error but the run stays stopped."""
+    """Checkpoint a run that was stopped or orphaned; a failure is logged as its error, but the
+    run keeps its status (the log already holds every step)."""
     try:
         path = loop.checkpoint()
-    except Exception as error:  # the log already holds every step; say why no checkpoint
+    except Exception as error:  # say why there is no checkpoint
         log.update_run(spec.run_id, error=f"final checkpoint failed: {_describe(error)}")
         return
     if path is not None:

@@ -127,6 +127,17 @@ def test_bad_config_is_422_naming_the_field(client, config, field, words):
     assert client.get("/api/runs").json() == []
 
 
+@pytest.mark.parametrize(("body", "message"), [
+    ("[1, 2]", "body: Input should be a valid dictionary"),
+    ("{not json", "body: JSON decode error"),
+])
+def test_a_body_that_is_no_config_is_422(client, body, message):
+    response = client.post("/api/runs", content=body,
+                           headers={"Content-Type": "application/json"})
+    assert response.status_code == 422
+    assert response.json()["message"].startswith(message)
+
+
 def test_bad_query_is_422(client):
     response = client.get("/api/runs/1/metrics", params={"since": "soon"})
     assert response.status_code == 422
