@@ -10,6 +10,7 @@ import socket
 import threading
 import time
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import pytest
 
@@ -22,6 +23,12 @@ pytestmark = [
     pytest.mark.browser,
     pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed"),
 ]
+
+
+def _network_host(url: str) -> str | None:
+    """The host a request went to over the network; None for data:, blob: and the like."""
+    parts = urlsplit(url)
+    return parts.hostname if parts.scheme in ("http", "https", "ws", "wss") else None
 
 
 @pytest.fixture
@@ -61,6 +68,8 @@ def test_dashboard_starts_a_run_and_shows_it_live(server):
             page = browser.new_page(viewport={"width": 1400, "height": 1700})
             errors: list[str] = []
             page.on("pageerror", lambda error: errors.append(str(error)))
+            hosts: set[str] = set()
+            page.context.on("request", lambda request: hosts.add(_network_host(request.url)))
             page.goto(server + "/")
             assert page.title() == "QLAP — a developing agent, live"
             page.wait_for_function("typeof Plotly !== 'undefined'")
@@ -110,5 +119,6 @@ def test_dashboard_starts_a_run_and_shows_it_live(server):
                 "document.querySelector('#runs tbody tr.selected td:nth-child(3)')"
                 ".textContent === 'stopped'", timeout=15_000)
             assert errors == []
+            assert hosts <= {"127.0.0.1", "localhost", None}, f"the page fetched from {hosts}"
         finally:
             browser.close()
