@@ -165,16 +165,18 @@ def _open_view(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> Any:
 
 def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch) -> str:
     recorder = Recorder(log, spec.run_id)
+    checkpointed_at: list[int] = []
 
     def should_stop() -> bool:
         if view is not None and view.due():
-            view.update(loop.world, _last_reading(loop), _focus(loop))
+            view.update(loop.world, loop.reading, _focus(loop))
         return watch()
 
     def on_evaluation(step: int, result: Any) -> None:
         log.log_evaluation(spec.run_id, step, result)
 
     def on_checkpoint(path: Any) -> None:
+        checkpointed_at.append(loop.t)
         log.update_run(spec.run_id, checkpoint=str(path))
 
     loop.run(
@@ -185,15 +187,14 @@ def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch
         on_checkpoint=on_checkpoint,
     )
     _final_progress(loop, recorder)
-    if watch.reason is None:
-        return "finished"
-    _final_checkpoint(spec, loop, log)  # stopped or orphaned: either way, resumable
-    return watch.reason
+    if not checkpointed_at or checkpointed_at[-1] != loop.t:
+        _final_checkpoint(spec, loop, log)  # finished, stopped or orphaned: resumable
+    return watch.reason or "finished"
 
 
 def _final_checkpoint(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> None:
-    """Checkpoint a run that was stopped or orphaned; a failure is logged as its error, but the
-    run keeps its status (the log already holds every step)."""
+    """Checkpoint the run's last step; a failure is logged as its error, but the run keeps its
+    status (the log already holds every step)."""
     try:
         path = loop.checkpoint()
     except Exception as error:  # say why there is no checkpoint
@@ -209,10 +210,6 @@ def _final_progress(loop: RunLoop, recorder: Recorder) -> None:
         recorder.progress(loop, loop.snapshot(), final=True)
     else:
         recorder.finish(loop)
-
-
-def _last_reading(loop: RunLoop) -> Mapping[str, float] | None:
-    return loop.reading
 
 
 def _focus(loop: RunLoop) -> dict[str, Any]:

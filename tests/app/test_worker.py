@@ -65,10 +65,12 @@ def test_step_budget_ends_the_run_finished(tmp_path):
     path = tmp_path / "qlap.db"
     config = RunConfig(steps=1500, evaluate_every=None)
     run_id = new_run(path, config)
-    process, _ = start_worker(WorkerSpec(run_id, str(path), config, log_every=500, view=False))
+    process, _ = start_worker(WorkerSpec(run_id, str(path), config, log_every=500, view=False,
+                                         checkpoint_dir=str(tmp_path / "ck")))
     process.join(60)
     row = run_row(path, run_id)
     assert (row["status"], row["step"], process.exitcode) == ("finished", 1500, 0)
+    assert row["checkpoint"] == str(tmp_path / "ck" / "step-1500")
     database = runlog.connect(path, readonly=True)
     assert [m["step"] for m in runlog.metrics(database, run_id)] == [500, 1000, 1500]
 
