@@ -1,7 +1,9 @@
 """Checkpoints as ``path.json`` plus ``path.npz``: no pickle (DESIGN.md, "Runs"; issue 4).
 
 The JSON part must be strict JSON (no ``NaN``/``Infinity``: :class:`qlap.events.Event` writes
-infinities as strings); the arrays go to an ``.npz`` loaded with ``allow_pickle=False``.  Both
+infinities as strings); the arrays go to a compressed ``.npz`` loaded with ``allow_pickle=False``
+(the DBNs' count arrays are mostly zeros: an agent at 150 000 steps is 10 MB instead of 83 MB,
+saved in 0.7 s and loaded in 0.9 s).  Both
 files are written to temporary names and renamed, so a crash never leaves half a checkpoint.
 """
 
@@ -33,7 +35,7 @@ def write_checkpoint(path: str | Path, data: dict, arrays: dict[str, np.ndarray]
     text = json.dumps(data, allow_nan=False, separators=(",", ":"))
     npz_tmp = npz_path.with_name(npz_path.name + ".tmp.npz")
     with open(npz_tmp, "wb") as handle:
-        np.savez(handle, **{k: np.asarray(v) for k, v in arrays.items()})
+        np.savez_compressed(handle, **{k: np.asarray(v) for k, v in arrays.items()})
     json_tmp = json_path.with_name(json_path.name + ".tmp")
     json_tmp.write_text(text, encoding="utf-8")
     os.replace(npz_tmp, npz_path)
