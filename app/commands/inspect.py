@@ -121,7 +121,8 @@ def load_trace(path: Path):
 
 
 class FallWatch:
-    """Where the block starts to fall: the edge variable's value when ``z_f`` leaves the table.
+    """Where the block starts to fall: the edge variable's value at the first step ``z_f``
+    drops from the table top faster than the dead-band.
 
     Ground truth for the issue's last expectation, read from the world's readings (the model
     does not see it).  The edge is the one the block is furthest over (smallest distance).
@@ -137,7 +138,8 @@ class FallWatch:
         z = reading.get("z_f")
         if z is None:
             return
-        if self.previous is not None and self.previous >= TABLE_TOP - 0.1 > z:
+        if (self.previous is not None and self.previous >= TABLE_TOP - 0.1
+                and self.previous - z > FALLING):
             edge = min(self.EDGES, key=lambda name: reading[name])
             if reading[edge] < 0.0:  # over the edge: a fall, not a tilt while pushed
                 self.falls.append((edge, float(reading[edge])))
@@ -145,6 +147,7 @@ class FallWatch:
 
 
 TABLE_TOP = 7.0
+FALLING = 0.01  # units per step: the default direction dead-band, so z_f'→− would be seen
 
 
 def run_model(stream, params, watch: FallWatch | None = None) -> tuple[object, float]:

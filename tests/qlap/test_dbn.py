@@ -185,3 +185,19 @@ def test_choose_context_variable_prefers_the_informative_one():
     assert choice.variable == 1
     assert choice.reliability == pytest.approx(51 / 52)
     assert choose_context_variable(counts, np.array([True, False, True]), 10, 0.05, 0.05) is None
+
+
+def test_candidate_column_is_recounted_in_the_new_quantity_space():
+    from qlap.qualitative import QualitativeVariable
+
+    x = QualitativeVariable("x", "magnitude", "x", 0, 10, [])
+    dbn = DBN(0, MOTOR_UP, LIGHT_ON, 0, 2, 3, 1, 10, 0.75, 10, 2)
+    for value in (1.0, 2.0, 6.0, 7.0, 8.0):
+        dbn.record((), np.array([0, 0]), np.array([value]), value > 5)
+    x.add_landmark(5.0)
+    dbn.resize(2, 3, 1)
+    dbn.rebuild_candidate(1, 0, x)
+    counts = dbn.candidate_counts()
+    assert counts[0, 1, :, 0].tolist() == [2, 0, 3]   # trials below, at, above 5
+    assert counts[0, 1, :, 1].tolist() == [0, 0, 3]   # successes
+    assert counts[0, 0, :, 0].tolist() == [5, 0, 0]   # the other column is untouched
