@@ -28,8 +28,13 @@ def replay(path: Path, steps: int, params: Params, memory_every: int | None = No
     variables, readings, motors, motor_names = load_trace(path)
     names = [v.name for v in variables]
     steps = min(steps, len(motors))
-    stream = [(dict(zip(names, readings[i].tolist(), strict=True)),
-               dict(zip(motor_names, motors[i].tolist(), strict=True))) for i in range(steps)]
+    stream = [
+        (
+            dict(zip(names, readings[i].tolist(), strict=True)),
+            dict(zip(motor_names, motors[i].tolist(), strict=True)),
+        )
+        for i in range(steps)
+    ]
     model = Model(variables, params)
     step_seconds = learn_seconds = 0.0
     memory = []
@@ -45,15 +50,27 @@ def replay(path: Path, steps: int, params: Params, memory_every: int | None = No
         learn_seconds += time.process_time() - middle
         step_seconds += middle - start
         if memory_every and t % memory_every == 0:
-            memory.append({"step": t, "traced_mib": round(tracemalloc.get_traced_memory()[0] / 2**20, 1),
-                           "dbns": len(model.dbns), "open_trials": len(model.trials.open)})
+            memory.append(
+                {
+                    "step": t,
+                    "traced_mib": round(tracemalloc.get_traced_memory()[0] / 2**20, 1),
+                    "dbns": len(model.dbns),
+                    "open_trials": len(model.trials.open),
+                }
+            )
     if memory_every:
         tracemalloc.stop()
     total = step_seconds + learn_seconds
-    return {"steps": steps, "steps_per_second": round(steps / total), "seconds": round(total, 2),
-            "step_path_steps_per_second": round(steps / step_seconds),
-            "learning_seconds": round(learn_seconds, 2), "dbns": len(model.dbns),
-            "landmarks": sum(len(v) for v in model.landmarks().values()), "memory": memory}
+    return {
+        "steps": steps,
+        "steps_per_second": round(steps / total),
+        "seconds": round(total, 2),
+        "step_path_steps_per_second": round(steps / step_seconds),
+        "learning_seconds": round(learn_seconds, 2),
+        "dbns": len(model.dbns),
+        "landmarks": sum(len(v) for v in model.landmarks().values()),
+        "memory": memory,
+    }
 
 
 def main() -> None:

@@ -67,8 +67,8 @@ def choose_context_variable(
     that started later (a revealed variable) is judged on the same trials.  The candidate
     that lowers the entropy most wins (ranked by the rise in brel instead, a rare context
     value with a high rel such as "the block is already moving" beat the causes); it
-    qualifies when one gain reaches its threshold and the evidence, trials × entropy drop in nats (half the
-    likelihood-ratio statistic), reaches ``min_evidence``.
+    qualifies when one gain reaches its threshold and the evidence, trials × entropy drop in
+    nats (half the likelihood-ratio statistic), reaches ``min_evidence``.
     """
     trials = counts[..., TRIALS].astype(float)
     successes = counts[..., SUCCESSES].astype(float)
@@ -81,14 +81,18 @@ def choose_context_variable(
     entropy_gain = base_entropy - new_entropy
     reliability_gain = new_brel - base_brel
     evidence = base_trials.sum(axis=0) * entropy_gain * np.log(2.0)
-    qualifies = allowed & (base_trials.sum(axis=0) > 0) & (evidence >= min_evidence) & (
-        (entropy_gain >= min_entropy_gain) | (reliability_gain >= min_reliability_gain)
+    qualifies = (
+        allowed
+        & (base_trials.sum(axis=0) > 0)
+        & (evidence >= min_evidence)
+        & ((entropy_gain >= min_entropy_gain) | (reliability_gain >= min_reliability_gain))
     )
     if not qualifies.any():
         return None
     best = int(np.argmax(np.where(qualifies, entropy_gain, -np.inf)))
-    return ContextChoice(best, float(entropy_gain[best]), float(reliability_gain[best]),
-                         float(new_brel[best]))
+    return ContextChoice(
+        best, float(entropy_gain[best]), float(reliability_gain[best]), float(new_brel[best])
+    )
 
 
 def potential_reliability(counts: np.ndarray, allowed: np.ndarray, min_count: int) -> float:

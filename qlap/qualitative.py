@@ -223,7 +223,12 @@ def qualitative_variables(spec, params: Params) -> list[QualitativeVariable]:
     tolerance = params.landmark_tolerance * (high - low)
     magnitude = QualitativeVariable(spec.name, MAGNITUDE, spec.name, low, high, [], (), tolerance)
     direction = QualitativeVariable(
-        direction_name(spec.name), DIRECTION, spec.name, -INFINITY, INFINITY, [0.0],
+        direction_name(spec.name),
+        DIRECTION,
+        spec.name,
+        -INFINITY,
+        INFINITY,
+        [0.0],
         deadband=params.deadband(spec.name),
     )
     return [magnitude, direction]

@@ -121,24 +121,30 @@ class PairStatistics:
 
     def restart_variable(self, name: str, t: int) -> None:
         """Forget every statistic involving ``name``: it gained a landmark at ``t`` (§5)."""
-        on_variable = {e for e in self.occurrences.keys() | self.last_time.keys()
-                       if self.variable_of(e) == name}
+        on_variable = {
+            e
+            for e in self.occurrences.keys() | self.last_time.keys()
+            if self.variable_of(e) == name
+        }
         self.pairs = {
-            pair: n for pair, n in self.pairs.items()
+            pair: n
+            for pair, n in self.pairs.items()
             if self.variable_of(pair[0]) != name and self.variable_of(pair[1]) != name
         }
         for event in on_variable:
             self.occurrences.pop(event, None)
             self.soon_steps.pop(event, None)
             self.last_time.pop(event, None)
-        self.baselines = {key: n for key, n in self.baselines.items()
-                          if key[0] != name and self.variable_of(key[1]) != name}
+        self.baselines = {
+            key: n
+            for key, n in self.baselines.items()
+            if key[0] != name and self.variable_of(key[1]) != name
+        }
         for event, n in self.occurrences.items():
             self.baselines[(name, event)] = n
         self.pending = deque(o for o in self.pending if o.variable != name)
         for occurrence in self.pending:
-            occurrence.followers = {e for e in occurrence.followers
-                                    if self.variable_of(e) != name}
+            occurrence.followers = {e for e in occurrence.followers if self.variable_of(e) != name}
         self.start[name] = t + 1
 
     def to_state(self) -> dict:

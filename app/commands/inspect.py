@@ -26,12 +26,26 @@ from app.cli import CommandError
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=40_000, help="babbling steps (40000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of world and babble (0)")
-    parser.add_argument("--seeds", type=str, default=None,
-                        help="comma-separated seeds, run one after another (overrides --seed)")
-    parser.add_argument("--trace", type=Path, default=None,
-                        help="replay a trace .npz from scripts/record_trace.py instead of the world")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="NAME=VALUE", help="override a Params field (repeatable)")
+    parser.add_argument(
+        "--seeds",
+        type=str,
+        default=None,
+        help="comma-separated seeds, run one after another (overrides --seed)",
+    )
+    parser.add_argument(
+        "--trace",
+        type=Path,
+        default=None,
+        help="replay a trace .npz from scripts/record_trace.py instead of the world",
+    )
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a Params field (repeatable)",
+    )
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--top", type=int, default=40, help="DBNs listed per seed in text (40)")
 
@@ -49,8 +63,9 @@ def babble(rng: np.random.Generator, motors: Sequence[str], params) -> Iterator[
         for name in sorted(motors):
             if t >= until[name]:
                 command[name] = float(rng.uniform(-1.0, 1.0))
-                until[name] = t + int(rng.integers(params.babble_min_steps,
-                                                   params.babble_max_steps + 1))
+                until[name] = t + int(
+                    rng.integers(params.babble_min_steps, params.babble_max_steps + 1)
+                )
         yield dict(command)
 
 
@@ -84,8 +99,10 @@ def trace_stream(path: Path, steps: int) -> Iterator[tuple[dict | None, object]]
     yield None, variables
     names = [v.name for v in variables]
     for i in range(min(steps, len(motors))):
-        yield (dict(zip(names, readings[i].tolist(), strict=True)),
-               dict(zip(motor_names, motors[i].tolist(), strict=True)))
+        yield (
+            dict(zip(names, readings[i].tolist(), strict=True)),
+            dict(zip(motor_names, motors[i].tolist(), strict=True)),
+        )
 
 
 def record_trace(path: Path, seed: int, steps: int, params) -> None:
@@ -99,11 +116,17 @@ def record_trace(path: Path, seed: int, steps: int, params) -> None:
         readings.append([reading[n] for n in names])
         motors.append([command[n] for n in motor_names])
     np.savez_compressed(
-        path, names=np.array(names), kinds=np.array([v.kind for v in variables]),
-        lows=np.array([v.low for v in variables]), highs=np.array([v.high for v in variables]),
+        path,
+        names=np.array(names),
+        kinds=np.array([v.kind for v in variables]),
+        lows=np.array([v.low for v in variables]),
+        highs=np.array([v.high for v in variables]),
         codes=np.array([json.dumps(list(v.values)) for v in variables]),
-        readings=np.array(readings), motors=np.array(motors), motor_names=np.array(motor_names),
-        seed=np.array(seed))
+        readings=np.array(readings),
+        motors=np.array(motors),
+        motor_names=np.array(motor_names),
+        seed=np.array(seed),
+    )
 
 
 def load_trace(path: Path):
@@ -113,11 +136,16 @@ def load_trace(path: Path):
     with np.load(path) as data:
         variables = [
             VariableSpec(str(n), str(k), float(lo), float(hi), tuple(json.loads(str(c))))
-            for n, k, lo, hi, c in zip(data["names"], data["kinds"], data["lows"],
-                                       data["highs"], data["codes"], strict=True)
+            for n, k, lo, hi, c in zip(
+                data["names"],
+                data["kinds"],
+                data["lows"],
+                data["highs"],
+                data["codes"],
+                strict=True,
+            )
         ]
-        return (variables, data["readings"], data["motors"],
-                [str(m) for m in data["motor_names"]])
+        return (variables, data["readings"], data["motors"], [str(m) for m in data["motor_names"]])
 
 
 class FallWatch:
@@ -138,8 +166,11 @@ class FallWatch:
         z = reading.get("z_f")
         if z is None:
             return
-        if (self.previous is not None and self.previous >= TABLE_TOP - 0.1
-                and self.previous - z > FALLING):
+        if (
+            self.previous is not None
+            and self.previous >= TABLE_TOP - 0.1
+            and self.previous - z > FALLING
+        ):
             edge = min(self.EDGES, key=lambda name: reading[name])
             if reading[edge] < 0.0:  # over the edge: a fall, not a tilt while pushed
                 self.falls.append((edge, float(reading[edge])))
@@ -179,17 +210,27 @@ def expectations(model, falls: list[tuple[str, float]]) -> dict:
     motor_dbns = {}
     for motor, hand in HAND.items():
         for sign, positive in (("+", True), ("−", False)):
-            found = [d for d in model.dbns.values()
-                     if d.antecedent.variable == motor and str(d.consequent) == f"{hand}→{sign}"
-                     and (d.antecedent.low >= 0 if positive else d.antecedent.high <= 0)
-                     and d.sufficiently_deterministic and d.brel > 0.9]
+            found = [
+                d
+                for d in model.dbns.values()
+                if d.antecedent.variable == motor
+                and str(d.consequent) == f"{hand}→{sign}"
+                and (d.antecedent.low >= 0 if positive else d.antecedent.high <= 0)
+                and d.sufficiently_deterministic
+                and d.brel > 0.9
+            ]
             motor_dbns[f"{motor}{sign}"] = max((round(d.brel, 3) for d in found), default=None)
     marks = model.landmarks()
     contact_x = [v for n in ("x_rl", "x_lr") for v in marks.get(n, []) if abs(v) <= 0.5]
     contact_y = [v for v in marks.get("y_tb", []) if -0.5 <= v <= 2.0]
-    block = [d for d in model.dbns.values()
-             if d.consequent.variable in BLOCK_DIRECTIONS and not d.consequent.is_point
-             and set(d.context) & set(HAND_BLOCK) and d.brel > 0.5]
+    block = [
+        d
+        for d in model.dbns.values()
+        if d.consequent.variable in BLOCK_DIRECTIONS
+        and not d.consequent.is_point
+        and set(d.context) & set(HAND_BLOCK)
+        and d.brel > 0.5
+    ]
     fall_edges = {}
     for edge, value in falls:
         fall_edges.setdefault(edge, []).append(value)
@@ -197,24 +238,29 @@ def expectations(model, falls: list[tuple[str, float]]) -> dict:
     for edge, values in fall_edges.items():
         start = float(np.median(values))
         near = [v for v in marks.get(edge, []) if abs(v - start) <= 1.5]
-        edge_marks[edge] = {"falls": len(values), "fall_start": round(start, 3),
-                            "landmarks_within_1.5": [round(v, 3) for v in near]}
+        edge_marks[edge] = {
+            "falls": len(values),
+            "fall_start": round(start, 3),
+            "landmarks_within_1.5": [round(v, 3) for v in near],
+        }
     return {
         "motor_to_hand": motor_dbns,
         "motor_to_hand_holds": all(v is not None for v in motor_dbns.values()),
         "contact_x": [round(v, 3) for v in contact_x],
         "contact_y": [round(v, 3) for v in contact_y],
         "contact_holds": bool(contact_x) and bool(contact_y),
-        "block_dbns": [f"{d!r} brel {d.brel:.3f}" for d in
-                       sorted(block, key=lambda d: -d.brel)[:5]],
+        "block_dbns": [
+            f"{d!r} brel {d.brel:.3f}" for d in sorted(block, key=lambda d: -d.brel)[:5]
+        ],
         "block_dbn_holds": bool(block),
         "edges": edge_marks,
         "edge_holds": any(e["landmarks_within_1.5"] for e in edge_marks.values()),
     }
 
 
-def describe(model, seed: int, steps: int, seconds: float,
-             falls: list[tuple[str, float]] = ()) -> dict:
+def describe(
+    model, seed: int, steps: int, seconds: float, falls: list[tuple[str, float]] = ()
+) -> dict:
     """A JSON-ready summary of what the model learned, with the issue's expectations."""
     dbns = sorted(model.dbns.values(), key=lambda d: (-d.brel, d.id))
     return {
@@ -257,8 +303,10 @@ def _parse_overrides(overrides: Sequence[str]):
 
 
 def _print_text(summary: dict, top: int) -> None:
-    print(f"seed {summary['seed']}: {summary['steps']} steps, model {summary['model_seconds']} s, "
-          f"{len(summary['dbns'])} DBNs")
+    print(
+        f"seed {summary['seed']}: {summary['steps']} steps, model {summary['model_seconds']} s, "
+        f"{len(summary['dbns'])} DBNs"
+    )
     for key, value in summary["expectations"].items():
         print(f"  expect {key}: {value}")
     for name, values in summary["landmarks"].items():
@@ -266,8 +314,10 @@ def _print_text(summary: dict, top: int) -> None:
     for d in summary["dbns"][:top]:
         context = ", ".join(d["context"]) or "∅"
         mark = "*" if d["sufficiently_deterministic"] else " "
-        print(f"  {mark} brel {d['best_reliability']:.3f} n {d['trials']:5d}  "
-              f"⟨{context} : {d['antecedent']} ⇒ {d['consequent']}⟩")
+        print(
+            f"  {mark} brel {d['best_reliability']:.3f} n {d['trials']:5d}  "
+            f"⟨{context} : {d['antecedent']} ⇒ {d['consequent']}⟩"
+        )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -277,13 +327,18 @@ def run(args: argparse.Namespace) -> int:
     try:
         seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else [args.seed]
     except ValueError:
-        raise CommandError(f"--seeds must be integers separated by commas: {args.seeds!r}") from None
+        raise CommandError(
+            f"--seeds must be integers separated by commas: {args.seeds!r}"
+        ) from None
     if args.trace is not None and not args.trace.exists():
         raise CommandError(f"no trace at {args.trace}")
     summaries = []
     for seed in seeds:
-        stream = (trace_stream(args.trace, args.steps) if args.trace
-                  else world_stream(seed, args.steps, params))
+        stream = (
+            trace_stream(args.trace, args.steps)
+            if args.trace
+            else world_stream(seed, args.steps, params)
+        )
         watch = FallWatch()
         model, seconds = run_model(stream, params, watch)
         summary = describe(model, seed, args.steps, seconds, watch.falls)
@@ -291,6 +346,10 @@ def run(args: argparse.Namespace) -> int:
         if not args.json:
             _print_text(summary, args.top)
     if args.json:
-        print(json.dumps(summaries if len(summaries) > 1 else summaries[0],
-                         default=lambda x: None if isinstance(x, float) and math.isnan(x) else x))
+        print(
+            json.dumps(
+                summaries if len(summaries) > 1 else summaries[0],
+                default=lambda x: None if isinstance(x, float) and math.isnan(x) else x,
+            )
+        )
     return 0

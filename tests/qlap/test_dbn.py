@@ -18,7 +18,8 @@ NOISE_ON = Event("noise", 1.0, 1.0)
 C_ON, D_ON = Event("c", 1.0, 1.0), Event("d", 1.0, 1.0)
 SWITCH = (0.0, 1.0)
 SPECS = [VariableSpec("u", "motor", -1, 1)] + [
-    VariableSpec(n, "nominal", 0, 1, SWITCH) for n in ("light", "noise", "c", "d", "w")]
+    VariableSpec(n, "nominal", 0, 1, SWITCH) for n in ("light", "noise", "c", "d", "w")
+]
 
 
 def light_world(steps, seed, light_needs_w=False):
@@ -121,8 +122,9 @@ def test_context_value_and_trials_follow_the_model():
 
 
 def test_context_grows_to_at_most_the_maximum_size():
-    model = drive(Model(SPECS, Params(max_context_size=1)),
-                  light_world(4000, seed=3, light_needs_w=True))
+    model = drive(
+        Model(SPECS, Params(max_context_size=1)), light_world(4000, seed=3, light_needs_w=True)
+    )
     model.learn_dbns(4000)
     drive(model, light_world(4000, seed=4, light_needs_w=True), start=4001)
     model.grow_contexts(8000)
@@ -162,7 +164,8 @@ def test_reliability_and_entropy_formulas():
     assert reliability(3, 4) == pytest.approx(4 / 6)
     assert binary_entropy(0.5) == pytest.approx(1.0)
     assert mean_entropy(np.array([0.0, 10.0]), np.array([10.0, 10.0])) == pytest.approx(
-        binary_entropy(1 / 12))
+        binary_entropy(1 / 12)
+    )
 
 
 def test_dbn_brel_ignores_values_with_too_few_trials():
@@ -176,11 +179,11 @@ def test_dbn_brel_ignores_values_with_too_few_trials():
 
 def test_choose_context_variable_prefers_the_informative_one():
     counts = np.zeros((1, 3, 2, 2), dtype=np.int64)
-    counts[0, 0, :, 0] = [50, 50]      # variable 0: uninformative
+    counts[0, 0, :, 0] = [50, 50]  # variable 0: uninformative
     counts[0, 0, :, 1] = [25, 25]
-    counts[0, 1, :, 0] = [50, 50]      # variable 1: decides the outcome
+    counts[0, 1, :, 0] = [50, 50]  # variable 1: decides the outcome
     counts[0, 1, :, 1] = [0, 50]
-    counts[0, 2, 0] = [100, 50]        # variable 2: one value only
+    counts[0, 2, 0] = [100, 50]  # variable 2: one value only
     choice = choose_context_variable(counts, np.array([True, True, True]), 10, 0.05, 0.05)
     assert choice.variable == 1
     assert choice.reliability == pytest.approx(51 / 52)
@@ -198,6 +201,6 @@ def test_candidate_column_is_recounted_in_the_new_quantity_space():
     dbn.resize(2, 3, 1)
     dbn.rebuild_candidate(1, 0, x)
     counts = dbn.candidate_counts()
-    assert counts[0, 1, :, 0].tolist() == [2, 0, 3]   # trials below, at, above 5
-    assert counts[0, 1, :, 1].tolist() == [0, 0, 3]   # successes
-    assert counts[0, 0, :, 0].tolist() == [5, 0, 0]   # the other column is untouched
+    assert counts[0, 1, :, 0].tolist() == [2, 0, 3]  # trials below, at, above 5
+    assert counts[0, 1, :, 1].tolist() == [0, 0, 3]  # successes
+    assert counts[0, 0, :, 0].tolist() == [5, 0, 0]  # the other column is untouched

@@ -34,8 +34,9 @@ def test_event_table_interns_ids_in_order():
 
 
 def _model():
-    return Model([VariableSpec("u", "motor", -1, 1), VariableSpec("x", "continuous", 0, 10)],
-                 Params())
+    return Model(
+        [VariableSpec("u", "motor", -1, 1), VariableSpec("x", "continuous", 0, 10)], Params()
+    )
 
 
 def test_events_happen_on_change_only_and_not_on_the_first_step():

@@ -41,8 +41,11 @@ def threshold_world(steps, seed, threshold=2.0):
         yield {"x": x, "light": light}, {"u": u}
 
 
-THRESHOLD_SPECS = [VariableSpec("u", "motor", -1, 1), VariableSpec("x", "continuous", 0, 4),
-                   VariableSpec("light", "nominal", 0, 1, SWITCH)]
+THRESHOLD_SPECS = [
+    VariableSpec("u", "motor", -1, 1),
+    VariableSpec("x", "continuous", 0, 4),
+    VariableSpec("light", "nominal", 0, 1, SWITCH),
+]
 
 
 def bell_world(steps, seed, mark=6.0):
@@ -62,8 +65,7 @@ def bell_world(steps, seed, mark=6.0):
         yield {"p": p, "bell": bell}, {}
 
 
-BELL_SPECS = [VariableSpec("p", "continuous", 0, 10),
-              VariableSpec("bell", "nominal", 0, 1, SWITCH)]
+BELL_SPECS = [VariableSpec("p", "continuous", 0, 10), VariableSpec("bell", "nominal", 0, 1, SWITCH)]
 
 
 def drive(model, stream, start=1):
@@ -111,8 +113,9 @@ def test_landmark_split_deletes_dbns_on_the_interval_and_restarts_context_statis
     assert dbn.context == ("x",)
     assert dbn.rel((0,)) < 0.1 < 0.9 < dbn.rel((2,))
     model.learn_dbns(6000)
-    x_dbns = [d for d in model.dbns.values()
-              if Event("x", 2.0, math.inf) in (d.antecedent, d.consequent)]
+    x_dbns = [
+        d for d in model.dbns.values() if Event("x", 2.0, math.inf) in (d.antecedent, d.consequent)
+    ]
     up_x = model.events.find(Event("x", 2.0, math.inf))
     assert up_x is not None and model.pairs.count(up_x) > 0
     change = model.add_landmark("x", 3.0)
@@ -122,8 +125,10 @@ def test_landmark_split_deletes_dbns_on_the_interval_and_restarts_context_statis
     assert dbn.id in model.dbns and dbn.table() == {} and dbn.total_trials == 0
     assert dbn.candidate_counts().sum() == 0
     assert model.pairs.count(up_x) == 0
-    assert not any(model.variables[model.events[e1].variable].name == "x"
-                   or model.events[e2].variable == "x" for e1, e2 in model.pairs.pairs)
+    assert not any(
+        model.variables[model.events[e1].variable].name == "x" or model.events[e2].variable == "x"
+        for e1, e2 in model.pairs.pairs
+    )
     assert on_split is None or on_split.id in model.dbns
     drive(model, threshold_world(1000, seed=2), start=6001)
     assert set(dbn.table()) <= {(0,), (2,), (4,)}
@@ -133,8 +138,9 @@ def test_landmark_split_deletes_dbns_on_the_interval_and_restarts_context_statis
 def test_best_context_cut_literal():
     values = np.arange(40, dtype=float)
     labels = (values >= 20).astype(np.int8)
-    cut, gain = best_context_cut(values, labels, brel=0.5, min_count=10, min_gain=0.05,
-                                 min_reliability_gain=0.05)
+    cut, gain = best_context_cut(
+        values, labels, brel=0.5, min_count=10, min_gain=0.05, min_reliability_gain=0.05
+    )
     assert (cut, gain) == (19.5, pytest.approx(1.0))
     assert best_context_cut(values, labels, 0.5, 25, 0.05, 0.05) is None  # sides too small
     assert best_context_cut(values, labels, 0.99, 10, 0.05, 0.05) is None  # no better side
@@ -161,7 +167,8 @@ def test_explained_occurrences_and_evidence():
     assert explained.tolist() == [True, False]
     assert kl_evidence(np.array([5]), np.array([10]), 0.5)[0] == 0.0
     assert kl_evidence(np.array([10]), np.array([10]), 0.5)[0] == pytest.approx(
-        10 * math.log(2), rel=1e-6)
+        10 * math.log(2), rel=1e-6
+    )
 
 
 def test_far_enough():
@@ -176,5 +183,7 @@ def test_history_ring_buffer_is_bounded_and_in_time_order():
     first, rows = history.chronological()
     assert (first, rows[:, 0].tolist()) == (4, [4.0, 5.0, 6.0, 7.0])
     assert {e: times.tolist() for e, times in history.occurrences().items()} == {
-        0: [4, 6], 1: [5, 7]}
+        0: [4, 6],
+        1: [5, 7],
+    }
     assert len(history.events) == 4

@@ -12,8 +12,11 @@ from qlap.model import Model, ReadingError
 from qlap.params import Params
 from qlap.protocol import VariableSpec
 
-SPECS = [VariableSpec("u", "motor", -1, 1), VariableSpec("x", "continuous", -10, 10),
-         VariableSpec("bang", "nominal", 0, 1, (0.0, 1.0))]
+SPECS = [
+    VariableSpec("u", "motor", -1, 1),
+    VariableSpec("x", "continuous", -10, 10),
+    VariableSpec("bang", "nominal", 0, 1, (0.0, 1.0)),
+]
 
 
 def pushing_world(steps, seed, start_x=0.0):
@@ -44,11 +47,17 @@ def test_sense_act_value_holds_and_event_for():
     model = Model(SPECS, Params())
     model.sense(1, {"x": 1.0, "bang": 0.0})
     model.act(1, {"u": 0.5})
-    assert model.sense(2, {"x": 2.0, "bang": 1.0}) == [Event("x'", 0.0, math.inf),
-                                                         Event("bang", 1.0, 1.0)]
+    assert model.sense(2, {"x": 2.0, "bang": 1.0}) == [
+        Event("x'", 0.0, math.inf),
+        Event("bang", 1.0, 1.0),
+    ]
     assert model.act(2, {"u": -0.5}) == [Event("u", -math.inf, 0.0)]
     assert (model.value("u"), model.value("x'"), model.value("bang"), model.value("x")) == (
-        0, 2, 1, 0)
+        0,
+        2,
+        1,
+        0,
+    )
     assert model.holds(Event("bang", 1.0, 1.0))
     assert not model.holds(Event("u", 0.0, math.inf))
     assert model.event_for("x'", 1) == Event("x'", 0.0, 0.0)
@@ -124,7 +133,7 @@ def test_saved_model_continues_exactly_as_the_original():
     t = 3000
     run(original, iter(steps[:t]))
     while not original.trials.open:  # save in the middle of a trial
-        run(original, iter(steps[t:t + 1]), start=t + 1)
+        run(original, iter(steps[t : t + 1]), start=t + 1)
         t += 1
     assert original.dbns and original.pairs.pending and t < 3100
     copy = _round_trip(original)

@@ -29,7 +29,8 @@ def test_every_field_has_a_docstring_with_its_source():
 def test_readme_table_lists_every_field_as_documented():
     section = _section("parameters")
     assert parameter_table() in section, (
-        "README parameter table is out of date: paste qlap.params.parameter_table()")
+        "README parameter table is out of date: paste qlap.params.parameter_table()"
+    )
     rows = [line for line in section.splitlines() if line.startswith("| `")]
     assert [row.split("`")[1] for row in rows] == [f.name for f in dataclasses.fields(Params)]
 
@@ -42,10 +43,16 @@ def test_changed_defaults_give_a_reason():
 
 def test_paper_values_are_the_papers():
     params = Params()
-    assert (params.learning_period, params.deterministic_reliability, params.max_plans,
-            params.closed_success_rate, params.dbn_plan_deadline, params.min_plan_reliability,
-            params.babble_only_steps, params.babble_probability) == (
-        2000, 0.75, 5, 0.75, 100_000, 0.05, 20_000, 0.1)
+    assert (
+        params.learning_period,
+        params.deterministic_reliability,
+        params.max_plans,
+        params.closed_success_rate,
+        params.dbn_plan_deadline,
+        params.min_plan_reliability,
+        params.babble_only_steps,
+        params.babble_probability,
+    ) == (2000, 0.75, 5, 0.75, 100_000, 0.05, 20_000, 0.1)
 
 
 def test_dict_round_trip_through_json_and_unknown_keys():

@@ -44,7 +44,12 @@ def test_reading_within_tolerance_sits_at_the_landmark():
 
 def test_bounds_of_every_value():
     assert [value_bounds(LANDMARKS, i) for i in range(7)] == [
-        (-math.inf, -1.0), (-1.0, -1.0), (-1.0, 2.0), (2.0, 2.0), (2.0, 5.0), (5.0, 5.0),
+        (-math.inf, -1.0),
+        (-1.0, -1.0),
+        (-1.0, 2.0),
+        (2.0, 2.0),
+        (2.0, 5.0),
+        (5.0, 5.0),
         (5.0, math.inf),
     ]
 
@@ -70,7 +75,11 @@ def test_kinds_made_from_world_variables():
     assert (bang.name, bang.kind, bang.codes) == ("bang", "nominal", (0.0, 1.0))
     assert magnitude.tolerance == pytest.approx(1e-5)
     assert [v.learns_landmarks for v in (magnitude, direction, motor, bang)] == [
-        True, False, True, False]
+        True,
+        False,
+        True,
+        False,
+    ]
 
 
 def test_direction_dead_band_and_per_variable_override():
@@ -78,7 +87,12 @@ def test_direction_dead_band_and_per_variable_override():
     _, hx = qualitative_variables(VariableSpec("h_x", "continuous", -5, 5), params)
     _, hy = qualitative_variables(VariableSpec("h_y", "continuous", -5, 5), params)
     assert [hx.direction_index(d) for d in (-0.02, -0.01, 0.0, 0.01, 0.02)] == [
-        DIRECTION_NEGATIVE, DIRECTION_ZERO, DIRECTION_ZERO, DIRECTION_ZERO, DIRECTION_POSITIVE]
+        DIRECTION_NEGATIVE,
+        DIRECTION_ZERO,
+        DIRECTION_ZERO,
+        DIRECTION_ZERO,
+        DIRECTION_POSITIVE,
+    ]
     assert hy.direction_index(0.4) == DIRECTION_ZERO
     assert hy.direction_index(0.6) == DIRECTION_POSITIVE
 

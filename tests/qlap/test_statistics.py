@@ -58,8 +58,9 @@ def test_quiet_steps_leave_everything_unchanged():
     for t in range(11, 1000):
         stats.update(t, [])
     after = stats.to_state()
-    assert {k: v for k, v in after.items() if k != "now"} == \
-        {k: v for k, v in before.items() if k != "now"}
+    assert {k: v for k, v in after.items() if k != "now"} == {
+        k: v for k, v in before.items() if k != "now"
+    }
     assert len(stats.pending) == 0
 
 
