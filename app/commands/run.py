@@ -128,7 +128,11 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(_bar(snapshot, config.steps, started), end="", file=sys.stderr, flush=True)
 
-    with RunLoop(config, checkpoint_dir=args.checkpoint_dir, resume=args.resume) as loop:
+    try:
+        loop = RunLoop(config, checkpoint_dir=args.checkpoint_dir, resume=args.resume)
+    except ValueError as error:  # unknown hidden variable, unreadable checkpoint, ...
+        raise CommandError(str(error)) from error
+    with loop:
         loop.run(on_progress=on_progress, progress_every=max(1, args.progress_every))
         if loop.checkpoint_dir is not None and config.checkpoint_every:
             loop.checkpoint()

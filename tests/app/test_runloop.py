@@ -176,3 +176,11 @@ def test_qlap_run_refuses_resume_without_a_folder(capsys):
 
     assert main(["run", "--resume", "--steps", "10"]) == 2
     assert "--resume needs --checkpoint-dir" in capsys.readouterr().err
+
+
+def test_qlap_run_names_an_unknown_hidden_variable(capsys):
+    pytest.importorskip("pybullet")
+    from app.cli import main
+
+    assert main(["run", "--hidden", "bogus", "--steps", "10"]) == 2
+    assert "unknown variable 'bogus'" in capsys.readouterr().err
