@@ -106,22 +106,27 @@ class View:
         if version != self._scene_version:
             self._scene_version = version
             self._build(world)
-        with self.server.atomic():
-            for name, pose in world.poses().items():
-                self._move(name, pose)
-            self._colour(reading or {}, focus or {})
+        moves = [(name, pose) for name, pose in world.poses().items() if self._moved(name, pose)]
+        colours = self._colours_now(reading or {}, focus or {})
+        if moves or colours:  # each send wakes viser's thread, which costs the loop time
+            with self.server.atomic():
+                for name, pose in moves:
+                    self._move(name, pose)
+                for name, colour in colours:
+                    self._handles[name].color = colour
         if now >= self._next_text and focus is not None:
             self._next_text = now + TEXT_EVERY
             self._text.content = focus_text(focus)
         self.frames += 1
         return True
 
+    def _moved(self, name: str, pose: tuple[Sequence[float], Sequence[float]]) -> bool:
+        return name in self._handles and self._poses.get(name) != (tuple(pose[0]), tuple(pose[1]))
+
     def _move(self, name: str, pose: tuple[Sequence[float], Sequence[float]]) -> None:
-        """Send a body's pose only when it changed: each send costs the loop's thread time."""
-        handle = self._handles.get(name)
+        """Send the parts of a body's pose that changed."""
+        handle = self._handles[name]
         position, orientation = tuple(pose[0]), tuple(pose[1])
-        if handle is None or self._poses.get(name) == (position, orientation):
-            return
         previous = self._poses.get(name)
         self._poses[name] = (position, orientation)
         if previous is None or previous[0] != position:
@@ -129,18 +134,17 @@ class View:
         if previous is None or previous[1] != orientation:
             handle.wxyz = wxyz_from_xyzw(orientation)
 
-    def _colour(self, reading: Mapping[str, float], focus: Mapping[str, Any]) -> None:
+    def _colours_now(self, reading: Mapping[str, float], focus: Mapping[str, Any]
+                     ) -> list[tuple[str, tuple[int, int, int]]]:
+        """The bodies whose colour must change: block on ``bang``, hand while a plan runs."""
+        wanted = {}
         if "block" in self._handles:
             bang = reading.get("bang", 0.0) >= 0.5
-            self._set_colour("block", BANG_COLOUR if bang else self._colours["block"])
+            wanted["block"] = BANG_COLOUR if bang else self._colours["block"]
         if "hand" in self._handles:
-            planning = bool(focus.get("plan_stack"))
-            self._set_colour("hand", PLAN_COLOUR if planning else BABBLE_COLOUR)
-
-    def _set_colour(self, name: str, colour: tuple[int, int, int]) -> None:
-        handle = self._handles[name]
-        if tuple(handle.color) != colour:
-            handle.color = colour
+            wanted["hand"] = PLAN_COLOUR if focus.get("plan_stack") else BABBLE_COLOUR
+        return [(name, colour) for name, colour in wanted.items()
+                if tuple(self._handles[name].color) != colour]
 
     def close(self) -> None:
         """Stop the viser server (safe twice)."""

@@ -29,7 +29,7 @@ from app.runloop import RunConfig, RunLoop
 
 WATCH_EVERY = 0.1
 """Seconds between looks at the stop event and the parent (cheap, but not free per step)."""
-STRUCTURE_SHARE = 0.02
+STRUCTURE_SHARE = 0.01
 """Most share of wall time spent taking the agent's full structure for the log."""
 
 

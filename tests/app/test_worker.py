@@ -190,14 +190,14 @@ class _LoopStandIn:
 def test_structure_is_taken_only_within_its_share_of_wall_time(tmp_path):
     from app.worker import STRUCTURE_SHARE, Recorder
 
-    assert STRUCTURE_SHARE == 0.02
+    assert STRUCTURE_SHARE == 0.01
     log = RunLog(tmp_path / "qlap.db")
     run_id = log.create_run({"steps": 10})
     recorder = Recorder(log, run_id)
     loop = _LoopStandIn()
     for step in range(100, 1100, 100):
         recorder.progress(loop, {"step": step})
-    assert loop.agent.structures == 1  # 20 ms of structure buys 1 s before the next
+    assert loop.agent.structures == 1  # 20 ms of structure buys 2 s before the next
     recorder.progress(loop, {"step": 1100}, final=True)
     assert loop.agent.structures == 2
     database = runlog.connect(tmp_path / "qlap.db", readonly=True)
