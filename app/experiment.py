@@ -138,6 +138,8 @@ class AgentTask:
     index: int
     config: StudyConfig
     log_every: int
+    keep_checkpoints: int = 1
+    """Agent checkpoints kept per run, newest first; 0 keeps all (about 60 MB each late on)."""
 
     @property
     def run_name(self) -> str:
@@ -145,11 +147,13 @@ class AgentTask:
         return f"{self.study_name}/{self.condition}/{self.index}"
 
 
-def tasks_of(study_id: int, name: str, config: StudyConfig, settings) -> list[AgentTask]:
+def tasks_of(
+    study_id: int, name: str, config: StudyConfig, settings, keep_checkpoints: int = 1
+) -> list[AgentTask]:
     """One task per agent per condition, conditions interleaved so both progress together."""
     return [
         AgentTask(str(settings.db_path), str(settings.checkpoint_root), study_id, name,
-                  condition, index, config, settings.log_every)
+                  condition, index, config, settings.log_every, keep_checkpoints)
         for index in range(config.agents)
         for condition in config.conditions
     ]
@@ -192,6 +196,7 @@ def process_alive(pid: int) -> bool:
 def run_study(
     record, settings, workers: int, backend: str = "process",
     on_poll: Callable[[], None] = lambda: None, ray_address: str | None = None,
+    keep_checkpoints: int = 1,
 ) -> list[dict]:
     """Run (or resume) every agent of the study ``record``; its status follows in the log."""
     from app import study
@@ -199,8 +204,8 @@ def run_study(
     config = StudyConfig.from_dict(record.config)
     study.set_status(settings.db_path, record.id, "running")
     try:
-        outcomes = run_tasks(tasks_of(record.id, record.name, config, settings), workers,
-                             backend, on_poll, ray_address)
+        tasks = tasks_of(record.id, record.name, config, settings, keep_checkpoints)
+        outcomes = run_tasks(tasks, workers, backend, on_poll, ray_address)
     except BaseException as error:
         interrupted = isinstance(error, KeyboardInterrupt | SystemExit)
         study.set_status(settings.db_path, record.id, "interrupted" if interrupted else "failed",
@@ -377,7 +382,9 @@ def _resume_and_drive(log, run_id: int, task: AgentTask) -> str:
             on_progress(loop.snapshot())
         loop.run(should_stop=Watch(_STOP, _PARENT), on_progress=on_progress,
                  progress_every=math.gcd(task.log_every, task.config.evaluate_every),
-                 on_evaluation=lambda step, result: log.log_evaluation(run_id, step, result))
+                 on_evaluation=lambda step, result: log.log_evaluation(run_id, step, result),
+                 on_checkpoint=lambda path: prune_checkpoints(checkpoint_dir,
+                                                              task.keep_checkpoints))
         status = "finished" if loop.t >= config.steps else "interrupted"
         log.update_run(run_id, step=loop.t)
         log.set_status(run_id, status)
@@ -401,6 +408,22 @@ def _find_or_create_run(log, task: AgentTask) -> tuple[int, str]:
     run_id = log.create_run(config.to_dict(), name=task.run_name, study_id=task.study_id,
                             condition=task.condition, steps=config.steps)
     return run_id, "created"
+
+
+def prune_checkpoints(directory: Path, keep: int) -> list[Path]:
+    """Delete all but the newest ``keep`` agent checkpoints (``step-<t>.json``/``.npz``) in
+    ``directory``; ``keep=0`` deletes none.  A resume needs only the newest."""
+    if keep < 1:
+        return []
+    steps = sorted(int(p.stem.split("-", 1)[1]) for p in directory.glob("step-*.json")
+                   if p.stem.split("-", 1)[1].isdigit())
+    removed = []
+    for step in steps[:-keep]:
+        for suffix in (".json", ".npz"):
+            path = directory / f"step-{step}{suffix}"
+            path.unlink(missing_ok=True)
+            removed.append(path)
+    return removed
 
 
 def _has_checkpoint(directory: Path) -> bool:

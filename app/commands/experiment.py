@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="the study's seed (0)")
     parser.add_argument("--checkpoint-every", type=int, default=10_000,
                         help="steps between agent checkpoints (10000)")
+    parser.add_argument("--keep-checkpoints", type=int, default=1,
+                        help="agent checkpoints kept per run (1: the newest, all a resume "
+                             "needs; 0: all, about 60 MB each late in a run)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="agents run at once (the number of cores)")
     parser.add_argument("--backend", choices=("process", "ray"), default="process",
@@ -56,6 +59,8 @@ def run(args: argparse.Namespace) -> int:
         settings = settings.with_db(args.db)
     if args.workers < 1:
         raise CommandError("--workers must be at least 1")
+    if args.keep_checkpoints < 0:
+        raise CommandError("--keep-checkpoints must be at least 0")
     record = _open(args, settings)
     config = experiment.StudyConfig.from_dict(record.config)
     signal.signal(signal.SIGTERM, _interrupt)
@@ -64,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         outcomes = experiment.run_study(
             record, settings, args.workers, args.backend,
-            on_poll=bars.update if bars else (lambda: None), ray_address=args.ray_address)
+            on_poll=bars.update if bars else (lambda: None), ray_address=args.ray_address,
+            keep_checkpoints=args.keep_checkpoints)
     except experiment.StudyError as error:
         raise CommandError(str(error)) from None
     finally:

@@ -117,6 +117,7 @@ def test_a_killed_study_resumes_to_the_same_result(tiny):
     progressed = _wait_for(lambda: _max_step(tiny, "killed") >= 1500, timeout=120)
     process.send_signal(signal.SIGKILL)
     process.wait()
+    killed_at = time.time()
     assert progressed, "the study never got going"
     record = study.find_study(tiny, "killed")
     # The workers leave too (no orphans), whether running an agent or idle.
@@ -126,9 +127,10 @@ def test_a_killed_study_resumes_to_the_same_result(tiny):
     assert unfinished, "the study finished before it was killed; make TINY longer"
     saved = _checkpoints(tiny.parent, unfinished)
     assert saved, "no unfinished agent had a checkpoint to resume from"
+    assert len(saved) <= len(unfinished), "each run keeps only its newest checkpoint"
     assert run_cli(tiny, "--name", "killed") == 0
-    # Resumed, not restarted: the checkpoints written before the kill were not written again.
-    assert {p: _checkpoints(tiny.parent, unfinished)[p] for p in saved} == saved
+    # Resumed, not restarted: rows logged before the checkpoint were not logged again.
+    assert _rows_before(tiny, [r["id"] for r in unfinished], killed_at) > 0
     assert study.find_study(tiny, "killed").status == "finished"
     assert numbers(tiny, "killed") == numbers(tiny, "tiny")
 
@@ -136,6 +138,15 @@ def test_a_killed_study_resumes_to_the_same_result(tiny):
 def test_a_name_taken_by_another_config_is_refused(tiny, capsys):
     assert main(["experiment", *TINY, "--db", str(tiny), "--name", "tiny", "--agents", "3"]) == 2
     assert "exists with another config" in capsys.readouterr().err
+
+
+def _rows_before(db_path: Path, run_ids: list[int], moment: float) -> int:
+    log = db.connect(db_path, readonly=True)
+    marks = ",".join("?" * len(run_ids))
+    row = next(log.query(f"select count(*) as n from metrics where run_id in ({marks}) "
+                         "and wall_time < ?", [*run_ids, moment]))
+    log.close()
+    return row["n"]
 
 
 def _checkpoints(data: Path, runs: list[dict]) -> dict[Path, int]:
@@ -175,3 +186,16 @@ def _alive(pid: int) -> bool:
     except ProcessLookupError:
         return False
     return True
+
+
+def test_only_the_newest_checkpoints_are_kept(tmp_path):
+    from app.experiment import prune_checkpoints
+
+    for step in (500, 1000, 1500):
+        for suffix in (".json", ".npz"):
+            (tmp_path / f"step-{step}{suffix}").write_text("x")
+    (tmp_path / "runloop.json").write_text("{}")
+    assert prune_checkpoints(tmp_path, 0) == []
+    prune_checkpoints(tmp_path, 1)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "runloop.json", "step-1500.json", "step-1500.npz"]
