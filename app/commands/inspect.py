@@ -168,7 +168,7 @@ class FallWatch:
             return
         if (
             self.previous is not None
-            and self.previous >= TABLE_TOP - 0.1
+            and self.previous >= TABLE_TOP - FALLING  # was resting: the first falling step only
             and self.previous - z > FALLING
         ):
             edge = min(self.EDGES, key=lambda name: reading[name])
