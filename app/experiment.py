@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from app.processes import pid_alive
 from qlap.params import Params
 
 CONDITIONS = ("transfer", "non-transfer")
@@ -177,20 +178,9 @@ def open_study(db_path: str | Path, config: StudyConfig, name: str | None = None
             f"study {name!r} exists with another config; resume it with --resume {record.id} "
             "or choose another --name")
     running = record.status == "running" and record.pid and record.pid != os.getpid()
-    if running and process_alive(record.pid):
+    if running and pid_alive(record.pid):
         raise StudyError(f"study {name!r} is already running (pid {record.pid})")
     return record
-
-
-def process_alive(pid: int) -> bool:
-    """Whether a process with this id exists."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def run_study(

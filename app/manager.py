@@ -20,6 +20,7 @@ from pathlib import Path
 
 from app import db as runlog
 from app.db import ACTIVE_STATUSES, RunLog, RunNotFound
+from app.processes import pid_alive
 from app.runloop import RunConfig
 from app.settings import Settings
 from app.worker import WorkerSpec, start_worker
@@ -72,21 +73,6 @@ class Worker:
     run_id: int
     process: BaseProcess
     stop_event: Event
-
-
-def pid_alive(pid: int) -> bool:
-    """Whether a process with this id exists (and is not a zombie we could reap)."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    try:
-        with open(f"/proc/{pid}/stat") as stat:
-            return stat.read().split(")")[-1].split()[0] != "Z"
-    except OSError:
-        return True
 
 
 class RunManager:

@@ -2,11 +2,59 @@
 
 from __future__ import annotations
 
+import socket
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+
+# --- real-browser tests: Debian's Chromium, never a downloaded browser ---------------------
+
+CHROMIUM = Path("/usr/bin/chromium")
+BROWSER_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+@pytest.fixture
+def launch_chromium() -> Callable:
+    """``launch(playwright)`` starts the system Chromium headless with offline-safe flags."""
+    return lambda playwright: playwright.chromium.launch(executable_path=str(CHROMIUM),
+                                                         args=BROWSER_ARGS)
+
+
+@pytest.fixture
+def serve_app() -> Iterator[Callable]:
+    """``serve(settings) -> base URL``: the FastAPI app under uvicorn on a free loopback port,
+    shut down (workers included) when the test ends."""
+    import uvicorn
+
+    from app.main import create_app
+
+    started = []
+
+    def serve(settings) -> str:
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+        app = create_app(settings)
+        server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port,
+                                               log_level="warning", timeout_graceful_shutdown=2))
+        thread = threading.Thread(target=server.run, daemon=True)
+        thread.start()
+        started.append((app, server, thread))
+        deadline = time.monotonic() + 30
+        while not server.started:
+            assert time.monotonic() < deadline, "uvicorn did not start"
+            time.sleep(0.05)
+        return f"http://127.0.0.1:{port}"
+
+    yield serve
+    for app, server, thread in started:
+        app.state.begin_closing()
+        server.should_exit = True
+        thread.join(30)
 
 # --- app (issue 5): settings in a temporary folder, a TestClient, waiting on the log -------
 

@@ -24,6 +24,7 @@ from pydantic import BaseModel, Field
 
 from app import experiment, report, study
 from app.api.deps import get_settings
+from app.processes import pid_alive
 from app.settings import Settings
 
 router = APIRouter(prefix="/api", tags=["studies"])
@@ -69,7 +70,7 @@ def _study(settings: Settings, key: int | str) -> study.StudyRecord:
 
 def _model(settings: Settings, record: study.StudyRecord) -> Study:
     alive = record.status == "running" and record.pid is not None and \
-        experiment.process_alive(record.pid)
+        pid_alive(record.pid)
     fields = record.to_dict()
     if record.status == "running" and not alive:
         fields["status"] = "interrupted"  # its process died without saying so (kill -9)
@@ -151,7 +152,7 @@ def get_csv(key: str, settings: SettingsDep) -> PlainTextResponse:
 def stop_study(key: str, settings: SettingsDep) -> Study:
     """Ask a running study to stop (its agents checkpoint); 409 when it is not running."""
     record = _study(settings, key)
-    if record.status != "running" or record.pid is None or not experiment.process_alive(record.pid):
+    if record.status != "running" or record.pid is None or not pid_alive(record.pid):
         raise HTTPException(status.HTTP_409_CONFLICT, f"study {record.id} is not running")
     os.kill(record.pid, signal.SIGTERM)
     return _model(settings, record)

@@ -6,8 +6,6 @@ connects, and a screenshot is saved under ``out/tests/`` (git-ignored) for a per
 
 from __future__ import annotations
 
-import socket
-import threading
 import time
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -16,8 +14,6 @@ import pytest
 
 CHROMIUM = Path("/usr/bin/chromium")
 SCREENSHOT_DIR = Path(__file__).resolve().parents[2] / "out" / "tests"
-BROWSER_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 pytestmark = [
     pytest.mark.browser,
@@ -32,38 +28,18 @@ def _network_host(url: str) -> str | None:
 
 
 @pytest.fixture
-def server(app_settings):
+def server(app_settings, serve_app):
     import dataclasses
 
-    import uvicorn
-
-    from app.main import create_app
-
-    settings = dataclasses.replace(app_settings, view=True, view_fps=10)
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    app = create_app(settings)
-    uv = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
-                                       timeout_graceful_shutdown=2))
-    thread = threading.Thread(target=uv.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 30
-    while not uv.started:
-        assert time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}"
-    app.state.begin_closing()
-    uv.should_exit = True
-    thread.join(30)
+    return serve_app(dataclasses.replace(app_settings, view=True, view_fps=10))
 
 
-def test_dashboard_starts_a_run_and_shows_it_live(server):
+def test_dashboard_starts_a_run_and_shows_it_live(server, launch_chromium):
     from playwright.sync_api import sync_playwright
 
     SCREENSHOT_DIR.mkdir(parents=True, exist_ok=True)
     with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=BROWSER_ARGS)
+        browser = launch_chromium(playwright)
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 1700})
             errors: list[str] = []

@@ -12,7 +12,7 @@ import time
 import urllib.request
 
 from app import db as runlog
-from app.manager import pid_alive
+from app.processes import pid_alive
 
 
 def free_port() -> int:

@@ -3,9 +3,6 @@ started from the page's form, and its four figures and summary table appear (iss
 
 from __future__ import annotations
 
-import socket
-import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -21,35 +18,15 @@ pytestmark = [
 
 
 @pytest.fixture
-def server(app_settings):
-    import uvicorn
-
-    from app.main import create_app
-
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    app = create_app(app_settings)
-    uv = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
-                                       timeout_graceful_shutdown=2))
-    thread = threading.Thread(target=uv.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 30
-    while not uv.started:
-        assert time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}"
-    app.state.begin_closing()
-    uv.should_exit = True
-    thread.join(30)
+def server(app_settings, serve_app):
+    return serve_app(app_settings)
 
 
-def test_a_study_started_from_the_page_shows_its_figures(server):
+def test_a_study_started_from_the_page_shows_its_figures(server, launch_chromium):
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=str(CHROMIUM),
-                                             args=["--no-sandbox", "--disable-gpu"])
+        browser = launch_chromium(playwright)
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 1600})
             page.goto(f"{server}/static/study.html")

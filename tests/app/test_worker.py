@@ -12,7 +12,8 @@ import time
 
 from app import db as runlog
 from app.db import RunLog
-from app.manager import RunManager, pid_alive
+from app.manager import RunManager
+from app.processes import pid_alive
 from app.runloop import RunConfig
 from app.worker import WorkerSpec, start_worker
 
