@@ -142,3 +142,21 @@ def test_saved_model_continues_exactly_as_the_original():
     assert run(copy, iter(tail), start=t + 1) == run(original, iter(tail), start=t + 1)
     _same_state(original, copy)
     assert original.landmarks() == copy.landmarks()
+
+
+def test_quiet_steps_touch_no_pair_statistics():
+    model = Model(SPECS, Params())
+    run(model, pushing_world(2500, seed=4), period=2000)
+    assert model.dbns
+    reading = {"x": model.reading("x"), "bang": 0.0}
+    model.sense(2501, reading)
+    model.act(2501, {"u": 0.0})
+    for t in range(2502, 2520):  # let the windows and trials that are still open close
+        model.sense(t, reading)
+        model.act(t, {"u": 0.0})
+    pairs, counts = dict(model.pairs.pairs), dict(model.pairs.occurrences)
+    for t in range(2520, 2700):
+        assert model.sense(t, reading) == [] and model.act(t, {"u": 0.0}) == []
+    assert model.pairs.pairs == pairs and model.pairs.occurrences == counts
+    assert len(model.pairs.pending) == 0
+    assert len(model.history.events) <= model.params.history_steps
