@@ -228,6 +228,41 @@ def write_markdown(summary: dict, path: Path) -> Path:
         "per agent, mean ± standard error; the first evaluation step at which the mean reward "
         "reaches half its final value.",
         summary["markdown"]["summary_table"],
+        "The figures' data: mean ± standard error over agents at each evaluation step "
+        "(T: transfer, over its second phase; N: non-transfer); calls are per interval.",
+        figures_table(summary),
     ])
     path.write_text(text + "\n")
     return path
+
+
+FIGURE_COLUMNS = (("reward", "Fig. 3 reward", 2),
+                  ("bang_exploration", "Fig. 4 qa(bang, 1) calls", 1),
+                  ("hand_exploration", "Fig. 5 hand–block exploration calls", 1),
+                  ("hand_subaction", "Fig. 5 hand–block subaction calls", 1),
+                  ("dbns", "Fig. 6 DBNs", 1))
+
+
+def figures_table(summary: dict) -> str:
+    """Markdown: one row per evaluation step, a column per figure series and condition."""
+    traces = {(t["series"], t["condition"]): t for f in summary["figures"] for t in f["traces"]}
+    conditions = list(dict.fromkeys(condition for _, condition in traces))
+    columns = [(series, label, digits, condition) for series, label, digits in FIGURE_COLUMNS
+               for condition in conditions if (series, condition) in traces]
+    header = [f"{label} ({condition[0].upper()})" for _, label, _, condition in columns]
+    steps = sorted({step for t in traces.values() for step in t["steps"]})
+    lines = ["| step | " + " | ".join(header) + " |", "|---:|" + "---:|" * len(columns)]
+    for step in steps:
+        cells = [_trace_cell(traces[(series, condition)], step, digits)
+                 for series, _, digits, condition in columns]
+        lines.append(f"| {step} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _trace_cell(trace: dict, step: int, digits: int) -> str:
+    if step not in trace["steps"]:
+        return "—"
+    i = trace["steps"].index(step)
+    mean, stderr = trace["mean"][i], trace["stderr"][i]
+    return stats.format_mean(math.nan if mean is None else mean,
+                             math.nan if stderr is None else stderr, digits)

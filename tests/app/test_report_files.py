@@ -101,6 +101,11 @@ def test_report_files_carry_the_logged_numbers(logged, tmp_path):
     assert "| 10000 | 6.00 ± 1.00 (n=2) | 2.00 ± 1.00 (n=2) |" in text
     assert "| transfer | 2 | 7.00 ± 1.00 | 8.00 ± 1.00 | 10000 |" in text
     assert "t = 2.828, df = 2.0, p = 0.1056" in text
+    # The figures' data: transfer (T) then non-transfer (N) for each series, at each step.
+    assert ("| 20000 | 8.00 ± 1.00 | 4.00 ± 1.00 | 6.0 ± 0.0 | 6.0 ± 0.0 | 2.0 ± 0.0 "
+            "| 2.0 ± 0.0 | 10.0 ± 0.0 | 10.0 ± 0.0 | 12.0 ± 0.0 | 12.0 ± 0.0 |") in text
+    assert ("| 10000 | 6.00 ± 1.00 | 2.00 ± 1.00 | 4.0 ± 0.0 | 4.0 ± 0.0 | -39.0 ± 0.0 "
+            "| 11.0 ± 0.0 | -5.0 ± 0.0 | 5.0 ± 0.0 | 9.5 ± 0.5 | 9.5 ± 0.5 |") in text
 
 
 @pytest.mark.skipif(not report.CHROMIUM.exists(), reason="needs /usr/bin/chromium")
@@ -119,3 +124,4 @@ def test_a_study_without_runs_has_no_report(tmp_path):
     data = study.study_data(path, record)
     with pytest.raises(report.ReportError, match="no runs"):
         report.write_report(report.study_summary(record, data), data, tmp_path / "r")
+
