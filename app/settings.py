@@ -3,7 +3,7 @@
 | variable | default | meaning |
 |---|---|---|
 | ``QLAP_DB`` | ``./data/qlap.db`` | the SQLite log every run writes to |
-| ``QLAP_DATA`` | directory of ``QLAP_DB`` | where checkpoints go (``checkpoints/run-<id>/``) |
+| ``QLAP_DATA`` | directory of ``QLAP_DB`` | where checkpoints go (``checkpoints/<db name>/run-<id>/``) |
 | ``QLAP_MAX_RUNS`` | ``os.cpu_count()`` | most runs going at once (more → HTTP 429) |
 | ``QLAP_LOG_EVERY`` | ``500`` | steps between metrics rows |
 | ``QLAP_VIEW`` | ``1`` | ``0`` runs workers without the viser 3D view |
@@ -48,8 +48,10 @@ class Settings:
 
     @property
     def checkpoint_root(self) -> Path:
-        """Folder under which each run keeps its checkpoints."""
-        return self.data_dir / "checkpoints"
+        """Folder under which each run keeps its checkpoints: one per database, because run ids
+        are only unique within a database (two logs in one data folder must not resume from
+        each other's checkpoints)."""
+        return self.data_dir / "checkpoints" / self.db_path.stem
 
     def with_db(self, path: str | Path) -> Settings:
         """A copy using the database at ``path`` (checkpoints beside it)."""

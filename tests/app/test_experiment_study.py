@@ -15,6 +15,7 @@ import pytest
 from app import db, study
 from app.cli import main
 from app.experiment import StudyConfig, agent_seed, run_config
+from app.settings import Settings
 
 TINY = ["--agents", "2", "--steps", "3000", "--evaluate-every", "1000", "--checkpoint-every",
         "500", "--episodes", "2", "--workers", "2", "--seed", "7", "--no-progress"]
@@ -125,7 +126,7 @@ def test_a_killed_study_resumes_to_the_same_result(tiny):
     assert _wait_for(lambda: not any(_alive(p) for p in pids), timeout=10)
     unfinished = [r for r in _runs(tiny, record.id) if r["status"] != "finished"]
     assert unfinished, "the study finished before it was killed; make TINY longer"
-    saved = _checkpoints(tiny.parent, unfinished)
+    saved = _checkpoints(Settings().with_db(tiny).checkpoint_root, unfinished)
     assert saved, "no unfinished agent had a checkpoint to resume from"
     assert len(saved) <= len(unfinished), "each run keeps only its newest checkpoint"
     assert run_cli(tiny, "--name", "killed") == 0
@@ -149,9 +150,9 @@ def _rows_before(db_path: Path, run_ids: list[int], moment: float) -> int:
     return row["n"]
 
 
-def _checkpoints(data: Path, runs: list[dict]) -> dict[Path, int]:
+def _checkpoints(root: Path, runs: list[dict]) -> dict[Path, int]:
     """The agent checkpoints of these runs, with their modification times."""
-    files = [p for r in runs for p in (data / "checkpoints" / f"run-{r['id']}").glob("step-*.npz")]
+    files = [p for r in runs for p in (root / f"run-{r['id']}").glob("step-*.npz")]
     return {p: p.stat().st_mtime_ns for p in files}
 
 

@@ -16,7 +16,7 @@ def test_defaults_without_environment():
     assert settings.data_dir == Path("data")
     assert settings.max_runs == (os.cpu_count() or 1)
     assert (settings.log_every, settings.view, settings.view_fps) == (500, True, 30.0)
-    assert settings.checkpoint_root == Path("data/checkpoints")
+    assert settings.checkpoint_root == Path("data/checkpoints/qlap")
 
 
 def test_every_variable_is_read():
@@ -33,7 +33,9 @@ def test_every_variable_is_read():
 
 def test_checkpoints_go_beside_the_database_by_default():
     assert Settings.from_env({"QLAP_DB": "/tmp/x/runs.db"}).data_dir == Path("/tmp/x")
-    assert Settings().with_db("/tmp/z/a.db").checkpoint_root == Path("/tmp/z/checkpoints")
+    assert Settings().with_db("/tmp/z/a.db").checkpoint_root == Path("/tmp/z/checkpoints/a")
+    # Two logs in one folder keep apart checkpoints (their run ids repeat).
+    assert Settings().with_db("/tmp/z/b.db").checkpoint_root == Path("/tmp/z/checkpoints/b")
 
 
 @pytest.mark.parametrize(("name", "value", "message"), [
