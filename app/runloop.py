@@ -31,7 +31,7 @@ import numpy as np
 
 from qlap.agent import Agent
 from qlap.checkpoint import latest_checkpoint
-from qlap.evaluation import EvaluationResult, Episodes, evaluate
+from qlap.evaluation import Episodes, EvaluationResult, evaluate
 from qlap.params import Params
 
 ACTION_CHOICES = ("random", "iac")

@@ -3,7 +3,7 @@
 | variable | default | meaning |
 |---|---|---|
 | ``QLAP_DB`` | ``./data/qlap.db`` | the SQLite log every run writes to |
-| ``QLAP_DATA`` | directory of ``QLAP_DB`` | where checkpoints go (``checkpoints/<db name>/run-<id>/``) |
+| ``QLAP_DATA`` | folder of ``QLAP_DB`` | checkpoints: ``checkpoints/<db name>/run-<id>/`` |
 | ``QLAP_MAX_RUNS`` | ``os.cpu_count()`` | most runs going at once (more → HTTP 429) |
 | ``QLAP_LOG_EVERY`` | ``500`` | steps between metrics rows |
 | ``QLAP_VIEW`` | ``1`` | ``0`` runs workers without the viser 3D view |

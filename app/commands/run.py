@@ -21,8 +21,10 @@ from app.cli import CommandError
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=150_000, help="agent steps (150000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of world and agent (0)")
-    parser.add_argument("--hidden", default="", help="comma-separated hidden variables, e.g. bang,z_f")
-    parser.add_argument("--reveal-at", type=int, default=None, help="step after which to reveal them")
+    parser.add_argument("--hidden", default="",
+                        help="comma-separated hidden variables, e.g. bang,z_f")
+    parser.add_argument("--reveal-at", type=int, default=None,
+                        help="step after which to reveal them")
     parser.add_argument("--evaluate-every", type=int, default=10_000,
                         help="steps between evaluations; 0 for none (10000)")
     parser.add_argument("--episodes", type=int, default=100, help="episodes per evaluation (100)")
