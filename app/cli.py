@@ -19,6 +19,18 @@ class CommandError(Exception):
     """Bad input to a command: printed as ``qlap <command>: error: <message>``."""
 
 
+def load_settings(db: str | None = None):
+    """The app's settings from the environment, with ``--db`` moving the log (and checkpoints)
+    when given; a bad environment variable is a :class:`CommandError`."""
+    from app.settings import Settings, SettingsError
+
+    try:
+        settings = Settings.from_env()
+    except SettingsError as error:
+        raise CommandError(str(error)) from None
+    return settings.with_db(db) if db else settings
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="qlap", description="QLAP: watch a developing agent learn, live."

@@ -15,7 +15,7 @@ import signal
 import sys
 import time
 
-from app.cli import CommandError
+from app.cli import CommandError, load_settings
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,11 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Open (or find) the study, run it with progress bars, print where its report comes from."""
     from app import experiment
-    from app.settings import Settings
-
-    settings = Settings.from_env()
-    if args.db:
-        settings = settings.with_db(args.db)
+    settings = load_settings(args.db)
     if args.workers < 1:
         raise CommandError("--workers must be at least 1")
     if args.keep_checkpoints < 0:

@@ -10,7 +10,7 @@ import argparse
 import json
 from pathlib import Path
 
-from app.cli import CommandError
+from app.cli import CommandError, load_settings
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,11 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Read the study from the log, write the files, print the summary table."""
     from app import report, study
-    from app.settings import Settings
-
-    settings = Settings.from_env()
-    if args.db:
-        settings = settings.with_db(args.db)
+    settings = load_settings(args.db)
     db_path = settings.db_path
     try:
         record = study.find_study(db_path, args.study)

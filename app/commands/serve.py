@@ -11,7 +11,7 @@ import socket
 import threading
 import time
 
-from app.cli import CommandError
+from app.cli import CommandError, load_settings
 
 VIEW_WAIT = 120.0
 """Seconds to wait for the default run's worker to report its 3D view's port."""
@@ -32,14 +32,7 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
 
     from app.main import create_app
-    from app.settings import Settings, SettingsError
-
-    try:
-        settings = Settings.from_env()
-    except SettingsError as error:
-        raise CommandError(str(error)) from None
-    if args.db:
-        settings = settings.with_db(args.db)
+    settings = load_settings(args.db)
     if args.steps < 1:
         raise CommandError(f"--steps must be at least 1, not {args.steps}")
     _check_port(args.host, args.port)

@@ -57,3 +57,13 @@ def test_every_variable_is_documented_in_the_module_and_the_readme():
                  "QLAP_VIEW_FPS", "QLAP_STOP_TIMEOUT"):
         assert f"``{name}``" in module.__doc__
         assert f"`{name}`" in readme, f"{name} missing from the README"
+
+
+@pytest.mark.parametrize("command", [["report", "1"], ["experiment", "--agents", "1"]])
+def test_a_bad_environment_variable_is_a_one_line_command_error(command, monkeypatch, capsys):
+    from app.cli import main
+
+    monkeypatch.setenv("QLAP_MAX_RUNS", "abc")
+    assert main(command) == 2
+    assert capsys.readouterr().err.strip().endswith(
+        "error: QLAP_MAX_RUNS must be a whole number, not 'abc'")
