@@ -1,5 +1,6 @@
 """The perception façade: sensing, acting, queries, reveal and persistence (docs/contracts.md)."""
 
+import dataclasses
 import io
 import json
 import math
@@ -106,6 +107,18 @@ def test_babbling_learns_the_motor_dbns():
     down = found[("u→(−∞, 0)", "x'→−")]
     assert up.sufficiently_deterministic and down.sufficiently_deterministic
     assert up.brel > 0.9 and down.brel > 0.9
+
+
+def test_direction_contexts_variant_keeps_directions_out_of_contexts():
+    contexts = {}
+    for allowed in (True, False):
+        model = Model(SPECS, dataclasses.replace(Params(), direction_contexts=allowed))
+        run(model, pushing_world(6000, seed=1), period=2000)
+        contexts[allowed] = {
+            (str(d.antecedent), str(d.consequent)): tuple(d.context) for d in model.dbns.values()
+        }
+    assert contexts[True][("u→(0, +∞)", "x'→0")] == ("x'", "x")
+    assert contexts[False][("u→(0, +∞)", "x'→0")] == ("x",)
 
 
 def _round_trip(model):
