@@ -121,6 +121,20 @@ def test_direction_contexts_variant_keeps_directions_out_of_contexts():
     assert contexts[False][("u→(0, +∞)", "x'→0")] == ("x",)
 
 
+@pytest.mark.parametrize(
+    ("source", "babbled", "added"),
+    [("all", False, ["x"]), ("babbling", True, ["x"]), ("babbling", False, [])],
+)
+def test_event_landmarks_from_babbling_ignore_steps_a_plan_chose(source, babbled, added):
+    model = Model(SPECS, dataclasses.replace(Params(), event_landmarks_from=source))
+    for t, (reading, motors) in enumerate(pushing_world(4000, seed=1), start=1):
+        model.sense(t, reading)
+        model.act(t, motors, babbled=babbled)
+    change = model.learn_landmarks(4000)
+    assert [name for name, _ in change.added] == added
+    assert [round(value, 3) for _, value in change.added] == [-3.955] * len(added)
+
+
 def _round_trip(model):
     data, arrays = model.to_state()
     text = json.dumps(data, allow_nan=False)
