@@ -12,7 +12,7 @@ import argparse
 import importlib
 import sys
 
-COMMANDS = ("world", "inspect", "run", "serve", "experiment", "report", "bench")
+COMMANDS = ("world", "inspect", "chain", "run", "serve", "experiment", "report", "bench")
 
 
 class CommandError(Exception):
