@@ -80,11 +80,15 @@ def followed(
 
 
 def chain_links(readings: Readings, deadband: Callable[[str], float], soon: int, max_wait: int):
-    """The chain's links (far edge), each with its best hand-placed context."""
-    d = {name: directions(readings[name], deadband(name + "'")) for name in ("h_y", "e_t", "z_f")}
+    """The chain's links (pushing towards the far edge; falling over any edge), each with its
+    best hand-placed context."""
+    d = {
+        name: directions(readings[name], deadband(name + "'"))
+        for name in ("h_y", "e_t", "e_l", "e_r", "z_f")
+    }
     y_tb, x_rl, x_lr, e_t = (readings[n] for n in ("y_tb", "x_rl", "x_lr", "e_t"))
     lined_up = np.concatenate([[False], (x_rl > 0)[:-1] & (x_lr < 0)[:-1]])
-    near_edge = np.concatenate([[False], (e_t < 1.0)[:-1]])
+    near = {e: np.concatenate([[False], (readings[e] < 1.0)[:-1]]) for e in ("e_t", "e_l", "e_r")}
     behind = np.concatenate([[False], ((y_tb > -1.0) & (y_tb < -0.2))[:-1]])
     block_away = onsets(d["e_t"] == -1)
     falling = onsets(d["z_f"] == -1)
@@ -123,13 +127,16 @@ def chain_links(readings: Readings, deadband: Callable[[str], float], soon: int,
             lined_up & behind,
             block_away,
         ),
-        link(
-            "block goes over the edge",
-            "e_t'→− ⇒ z_f'→−",
-            "e_t < 1",
-            d["e_t"] == -1,
-            near_edge,
-            falling,
+        *(
+            link(
+                f"block goes over the {side} edge",
+                f"{edge}'→− ⇒ z_f'→−",
+                f"{edge} < 1",
+                d[edge] == -1,
+                near[edge],
+                falling,
+            )
+            for side, edge in (("far", "e_t"), ("left", "e_l"), ("right", "e_r"))
         ),
         link("block hits the floor", "z_f'→− ⇒ bang→1", "∅", d["z_f"] == -1, everywhere, bang),
     ]
@@ -199,11 +206,11 @@ def run(args: argparse.Namespace) -> int:
         return 0
     for r in results:
         print(f"seed {r['seed']}: {r['steps']} babbling steps, {r['falls']} falls")
-        print(f"  {'link':26s} {'DBN':28s} {'context':38s} {'n':>5s} {'rel':>5s}")
+        print(f"  {'link':30s} {'DBN':28s} {'context':38s} {'n':>5s} {'rel':>5s}")
         for x in r["links"]:
             mark = "yes" if x.reliability > threshold else "NO"
             print(
-                f"  {x.name:26s} {x.dbn:28s} {x.context:38s} {x.n:5d} {x.reliability:5.2f} {mark}"
+                f"  {x.name:30s} {x.dbn:28s} {x.context:38s} {x.n:5d} {x.reliability:5.2f} {mark}"
             )
     print(
         f"(a DBN is sufficiently deterministic when rel > {threshold}: 'NO' links cannot "

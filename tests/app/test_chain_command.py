@@ -32,6 +32,8 @@ def test_a_synthetic_push_over_the_edge_is_one_reliable_chain():
         "x_rl": np.full(n, 1.0),
         "x_lr": np.full(n, -1.0),
         "e_t": np.array([0.9, 0.9, 0.9, 0.9, 0.9, 0.7, 0.5, 0.3, 0.3, 0.3, 0.3, 0.3]),
+        "e_l": np.full(n, 4.0),
+        "e_r": np.full(n, 4.0),
         "z_f": np.array([7, 7, 7, 7, 7, 7, 7, 7, 6, 4, 1, 0.0], dtype=float),
         "bang": np.array([0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1.0]),
     }
@@ -40,7 +42,9 @@ def test_a_synthetic_push_over_the_edge_is_one_reliable_chain():
         ("hand moves", 1, 1),
         ("hand reaches block", 1, 1),
         ("hand pushes block", 1, 1),
-        ("block goes over the edge", 1, 1),
+        ("block goes over the far edge", 1, 1),
+        ("block goes over the left edge", 0, 0),
+        ("block goes over the right edge", 0, 0),
         ("block hits the floor", 1, 1),
     ]
     assert links[0].reliability == 2 / 3
@@ -54,7 +58,9 @@ def test_chain_json_on_the_world(capsys):
         ("hand moves", 55, 55),
         ("hand reaches block", 1, 0),
         ("hand pushes block", 0, 0),
-        ("block goes over the edge", 0, 0),
+        ("block goes over the far edge", 0, 0),
+        ("block goes over the left edge", 5, 1),
+        ("block goes over the right edge", 0, 0),
         ("block hits the floor", 1, 1),
     ]
 
