@@ -42,6 +42,7 @@ SCHEMA: dict[str, dict[str, Any]] = {
             "bang_action": int, "bang_calls": int, "bang_calls_total": int,
             "exploration_action": str,
             "plan_stack": str, "steps_per_second": float, "blocks_replaced": int,
+            "falls": int, "block_moved_steps": int,
         },
         "pk": ("run_id", "step"),
     },
@@ -176,6 +177,8 @@ def metrics_row(run_id: int, snapshot: Mapping[str, Any]) -> dict[str, Any]:
         "plan_stack": _dumps([str(item) for item in snapshot.get("plan_stack") or []]),
         "steps_per_second": snapshot.get("steps_per_second"),
         "blocks_replaced": snapshot.get("blocks_replaced"),
+        "falls": (snapshot.get("replacement_reasons") or {}).get("fell"),
+        "block_moved_steps": snapshot.get("block_moved_steps"),
     }
 
 

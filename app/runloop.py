@@ -298,6 +298,7 @@ class RunLoop:
         self._clock = (self.t, now, self.evaluation_seconds)
         data["blocks_replaced"] = int(getattr(self.world, "blocks_replaced", 0))
         data["replacement_reasons"] = dict(getattr(self.world, "replacement_reasons", {}))
+        data["block_moved_steps"] = int(getattr(self.world, "block_moved_steps", 0))
         data["hidden"] = list(getattr(self.world, "hidden", ()))
         data["evaluations"] = len(self.evaluations)
         data["last_evaluation"] = _short(self.evaluations[-1]) if self.evaluations else None

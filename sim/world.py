@@ -11,7 +11,8 @@ step, so ``bang`` is seen for exactly one step; a block out of the hand's reach 
 the floor is replaced after ``OUT_OF_REACH_STEPS``.  The new block has a new random length and a
 random place on the table clear of the hand (:mod:`sim.placement`).  ``blocks_replaced`` and
 ``replacement_reasons`` (``"fell"``, ``"out_of_reach"``) count replacements over the world's life
-(``reset`` does not clear them: an evaluation may reset the learner's world).
+(``reset`` does not clear them: an evaluation may reset the learner's world); ``block_moved_steps``
+counts the steps on which the block moved (how much the hand plays with it).
 """
 
 from __future__ import annotations
@@ -62,6 +63,9 @@ from sim.variables import (
 )
 
 Pose = tuple[Vector3, QuaternionXYZW]
+BLOCK_MOVED = 0.01
+"""A step on which the block's centre moves more than this (units, in any axis) counts in
+``World.block_moved_steps``: the direction dead-band of QLAP.md §1."""
 REPLACEMENT_REASONS = ("fell", "out_of_reach")
 _FORCES = [HAND_MAX_FORCE, HAND_MAX_FORCE]
 
@@ -125,6 +129,7 @@ class World:
         self.replacement_reasons: dict[str, int] = dict.fromkeys(REPLACEMENT_REASONS, 0)
         self.scene_version = 0
         self.steps = 0
+        self.block_moved_steps = 0
 
     # -- variables -------------------------------------------------------------------------
 
@@ -253,6 +258,9 @@ class World:
         self._hand_x = hand_x = min(REACH_X[1], max(REACH_X[0], joint_x[0]))
         self._hand_y = hand_y = min(REACH_Y[1], max(REACH_Y[0], joint_y[0]))
         pose = p.getBasePositionAndOrientation(self._block, physicsClientId=client)
+        before = self._block_pose[0]
+        if max(abs(pose[0][i] - before[i]) for i in range(3)) > BLOCK_MOVED:
+            self.block_moved_steps += 1
         self._block_pose = pose
         low, high = box_extent(pose[0], pose[1], self._block_half)
         x_rl, x_lr, y_tb, z_f, e_l, e_r, e_t = relations(hand_x, hand_y, low, high)

@@ -83,6 +83,10 @@ class Metric(BaseModel):
     plan_stack: list[str] = []
     steps_per_second: float | None = None
     blocks_replaced: int | None = None
+    falls: int | None = None
+    """Blocks that fell to the floor so far (the world's life)."""
+    block_moved_steps: int | None = None
+    """Steps so far on which the block moved (how much the hand plays with it)."""
 
 
 class Evaluation(BaseModel):

@@ -84,6 +84,8 @@ def _summary(loop, snapshot: dict, seconds: float) -> dict:
         "actions": snapshot["actions"],
         "bang_action": snapshot["bang_action"],
         "blocks_replaced": snapshot["blocks_replaced"],
+        "falls": snapshot["replacement_reasons"].get("fell", 0),
+        "block_moved_steps": snapshot["block_moved_steps"],
         "landmarks": snapshot["landmarks"],
         "non_motor_actions": [
             {k: a[k] for k in ("name", "status", "rate", "attempts", "plans", "calls")}
@@ -102,7 +104,8 @@ def _print_summary(summary: dict) -> None:
           f"({summary['steps_per_second_overall']} steps/s overall, "
           f"{summary['evaluation_seconds']} s evaluating)")
     print(f"DBNs {summary['dbns']}, plans {summary['plans']}, actions {summary['actions']}, "
-          f"blocks replaced {summary['blocks_replaced']}")
+          f"blocks replaced {summary['blocks_replaced']} (falls {summary['falls']}), "
+          f"block moved on {summary['block_moved_steps']} steps")
     for action in summary["non_motor_actions"]:
         calls = action["calls"]
         print(f"  {action['name']:32s} {action['status']:6s} rate {action['rate']:.2f} "

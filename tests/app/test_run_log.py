@@ -16,6 +16,7 @@ SNAPSHOT = {
     "calls_total": {"x_rl→(0, +∞)": {"exploration": 9, "subaction": 2}},
     "exploration_action": "x_rl→(0, +∞)", "plan_stack": ["x_rl→(0, +∞)", "u_x→(0, +∞)"],
     "steps_per_second": 812.5, "blocks_replaced": 2,
+    "replacement_reasons": {"fell": 1, "out_of_reach": 1}, "block_moved_steps": 37,
 }
 
 
@@ -68,6 +69,7 @@ def test_metrics_are_buffered_until_flush(log, tmp_path):
     assert row["calls_total"]["x_rl→(0, +∞)"]["exploration"] == 9
     assert row["plan_stack"] == ["x_rl→(0, +∞)", "u_x→(0, +∞)"]
     assert (row["steps_per_second"], row["blocks_replaced"]) == (812.5, 2)
+    assert (row["falls"], row["block_moved_steps"]) == (1, 37)
 
 
 def test_nested_calls_interval_and_total_are_split(log):

@@ -300,3 +300,16 @@ def test_evaluation_on_a_world_whose_bang_is_the_switch():
     assert result.has_task_action and result.success_rate >= 0.8
     assert result.mean_reward > result.baseline_mean_reward + 1.0
     assert agent.t == 20_000  # the agent itself did not move on
+
+
+def test_excluding_effects_at_the_cause_end_still_learns_the_two_level_action():
+    """count_cause_end_effects=False (README, "Named variants") changes what counts as an
+    effect, not what the agent can learn here."""
+    agent = Agent(Line.variables, replace(FAST, count_cause_end_effects=False), seed=5)
+    live(agent, Line(), 20_000)
+    up = agent.action("qa(x', (0, +∞))")
+    assert up is not None and up.status(agent.params) == CLOSED
+    off = agent.action("qa(light, 0)")
+    assert off is not None and off.successes >= 5
+    assert X_DOWN in {agent.plans[p].antecedent for p in off.plans}
+    assert agent.counters.total["qa(x', (-∞, 0))"]["subaction"] > 0

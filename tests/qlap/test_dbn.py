@@ -152,6 +152,19 @@ def test_trial_fails_k_steps_after_the_cause_stops():
     assert success is False and trials.open == {}
 
 
+def test_consequent_at_the_step_the_cause_ends_counts_unless_excluded():
+    values, continuous = np.zeros(2, dtype=np.int64), np.zeros(1)
+    counted = Trials(window=10, max_wait=150)
+    counted.start(0, 1, "h", 7, (), values, continuous)
+    [(_, success)] = counted.step(5, [7], ["h"])  # h leaves its value as event 7 happens
+    assert success is True
+    excluded = Trials(window=10, max_wait=150)
+    excluded.start(0, 1, "h", 7, (), values, continuous)
+    assert excluded.step(5, [7], ["h"], cause_ends={"h"}) == []
+    [(_, success)] = excluded.step(6, [7], [], cause_ends={"h"})  # a later one still counts
+    assert success is True
+
+
 def test_trial_fails_at_max_wait():
     trials = Trials(window=10, max_wait=150)
     trials.start(0, 1, "u", 7, (), np.zeros(1, dtype=np.int64), np.zeros(0))

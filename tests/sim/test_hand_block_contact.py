@@ -59,3 +59,18 @@ def test_a_pushed_block_stops_soon_after_the_hand_stops(driver) -> None:
     rest = driver.command(0.0, 0.0, 20)
     assert moving["e_r"] - rest["e_r"] < 0.5
     assert driver.command(0.0, 0.0, 1)["e_r"] == pytest.approx(rest["e_r"], abs=1e-4)
+
+
+def test_block_moved_steps_count_the_pushes_not_the_passes(driver) -> None:
+    world = driver.world
+    driver.to_near_lane()
+    start = world.block_moved_steps
+    driver.go_to(-6.0, -1.5)
+    driver.go_to(6.0, -1.5)
+    assert world.block_moved_steps == start  # the hand passed by
+    driver.approach("left")
+    touched = world.block_moved_steps
+    driver.command(1.0, 0.0, 6)
+    driver.command(0.0, 0.0, 20)
+    assert touched == start  # approaching stops short of the block
+    assert world.block_moved_steps - touched == 7  # the 6 pushing steps and 1 of sliding
