@@ -8,7 +8,8 @@ const COLOURS = ["#2a6fdb", "#e67e22", "#27ae60", "#8e44ad", "#c0392b", "#16a085
 const PLOT_CONFIG = { responsive: true, displaylogo: false };
 // Only the columns the charts draw: a long run's rows are large (calls_total is left out).
 const METRIC_FIELDS = ["step", "dbns", "actions_open", "actions_full", "actions_closed",
-  "landmarks", "calls", "bang_action", "bang_calls", "steps_per_second"].join(",");
+  "landmarks", "calls", "bang_action", "bang_calls", "steps_per_second", "block_moved_steps",
+  "falls"].join(",");
 
 const state = {
   runs: [],
@@ -256,6 +257,8 @@ function draw() {
   drawOverlay("chart-bang", "Calls of qa(bang, 1)", bangCalls, binTitle(),
     "qa(bang, 1) does not exist yet", true);
   drawRewards();
+  drawOverlay("chart-block", "Steps on which the block moved (so far)",
+    (m) => m.block_moved_steps ?? null, "steps");
   drawOverlay("chart-speed", "Steps per second", (m) => m.steps_per_second, "steps/s");
 }
 

@@ -63,6 +63,11 @@ def test_dashboard_starts_a_run_and_shows_it_live(server, launch_chromium):
                 "document.getElementById('chart-dbns').data?.[0]?.x?.length >= 3",
                 timeout=60_000)
             page.wait_for_function(
+                "document.getElementById('chart-block').data?.[0]?.x?.length >= 3",
+                timeout=30_000)
+            moved = page.evaluate("document.getElementById('chart-block').data[0].y")
+            assert moved == sorted(moved) and moved[0] >= 0  # a count over the world's life
+            page.wait_for_function(
                 "document.getElementById('viser').src.startsWith('http://localhost:')",
                 timeout=60_000)
             viser = page.frame_locator("#viser")
