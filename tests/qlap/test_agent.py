@@ -313,3 +313,32 @@ def test_excluding_effects_at_the_cause_end_still_learns_the_two_level_action():
     assert off is not None and off.successes >= 5
     assert X_DOWN in {agent.plans[p].antecedent for p in off.plans}
     assert agent.counters.total["qa(x', (-∞, 0))"]["subaction"] > 0
+
+
+class Pinned(Line):
+    """The line world with the point stuck at its end: no command moves it."""
+
+    def step(self, motors):
+        self.u = float(motors["u"])
+        return self._read()
+
+
+@pytest.mark.parametrize(("rest_ends_wait", "steps"), [(False, 150), (True, 11)])
+def test_rest_ends_the_wait_of_a_plan_pressed_against_the_end(
+    grown, tmp_path, rest_ends_wait, steps
+):
+    """qa(x', (0, +∞)) called with the point stuck at the end: u > 0 moves nothing. The plan
+    waits out plan_timeout, or with rest_ends_wait gives up soon_window steps after it set u."""
+    grown[0].save(tmp_path / "agent")
+    agent = Agent.load(tmp_path / "agent")
+    agent.params = replace(agent.params, rest_ends_wait=rest_ends_wait)
+    world = Pinned()
+    world.x = 6.0
+    reading = live(agent, world, 30, world.step({"u": 0.0}))  # everything at rest
+    agent.stack, agent.babble = [], None
+    agent._call(X_UP, agent.t, agent.t + 1000, "exploration")
+    lived = 0
+    while agent.stack and agent.stack[0].goal == X_UP:
+        reading = world.step(agent.step(reading))
+        lived += 1
+    assert lived == steps
