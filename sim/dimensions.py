@@ -66,7 +66,8 @@ PLACEMENT_GAP = 0.2
 """A new block is placed at least this far from the hand."""
 
 FRICTION_TABLE = 0.6
-FRICTION_BLOCK = 0.6
+FRICTION_BLOCK = 0.1
 FRICTION_HAND = 0.2
-"""Bullet multiplies the two bodies' coefficients: block on table 0.36 (a pushed block slides
-about 0.35 units after the hand stops), hand on block 0.12 (the hand slides along a side)."""
+"""Bullet multiplies the two bodies' coefficients: block on table 0.06, so a block hit at full
+speed slides on for about 2 units after the hand stops (the paper's task is to *hit* the block off
+the table); hand on block 0.02 (the hand slides along a side)."""

@@ -63,6 +63,8 @@ from sim.variables import (
 )
 
 Pose = tuple[Vector3, QuaternionXYZW]
+YAW_TOLERANCE = 1e-9
+"""A block turned by less than this about the vertical (radians) is left as it is."""
 BLOCK_MOVED = 0.01
 """A step on which the block's centre moves more than this (units, in any axis) counts in
 ``World.block_moved_steps``: the direction dead-band of QLAP.md §1."""
@@ -248,8 +250,27 @@ class World:
             physicsClientId=client,
         )
         p.stepSimulation(physicsClientId=client)
+        self._unturn_block(client)
         self.steps += 1
         return self._sense()
+
+    def _unturn_block(self, client: int) -> None:
+        """Take out any turn of the block about the vertical (yaw), keeping its tipping (roll,
+        pitch), position and velocity: the block's sides stay parallel to the table's edges, so
+        ``x_rl``, ``x_lr`` and ``y_tb`` measure its sides, as in the paper's Fig. 2 (README,
+        *The world*)."""
+        position, orientation = p.getBasePositionAndOrientation(self._block, physicsClientId=client)
+        roll, pitch, yaw = p.getEulerFromQuaternion(orientation)
+        if abs(yaw) < YAW_TOLERANCE:
+            return
+        linear, angular = p.getBaseVelocity(self._block, physicsClientId=client)
+        p.resetBasePositionAndOrientation(
+            self._block, position, p.getQuaternionFromEuler((roll, pitch, 0.0)),
+            physicsClientId=client,
+        )
+        p.resetBaseVelocity(
+            self._block, linear, (angular[0], angular[1], 0.0), physicsClientId=client
+        )
 
     def _sense(self) -> dict[str, float]:
         client = self._client

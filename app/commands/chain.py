@@ -23,6 +23,10 @@ import numpy as np
 from app.cli import CommandError
 
 Readings = Mapping[str, np.ndarray]
+PAST_EDGE = -0.3
+"""A landmark on ``e_t``: the block's far side 0.3 past the edge (its centre, 0.5 in, not yet
+over it). The other way to the fall: push the block past it, then it falls."""
+_PAST = "−0.3"
 
 
 @dataclass(frozen=True)
@@ -87,6 +91,8 @@ def chain_links(readings: Readings, deadband: Callable[[str], float], soon: int,
         for name in ("h_y", "e_t", "e_l", "e_r", "z_f")
     }
     y_tb, x_rl, x_lr, e_t = (readings[n] for n in ("y_tb", "x_rl", "x_lr", "e_t"))
+    past = e_t < PAST_EDGE
+    before_past = np.concatenate([[False], ((e_t > PAST_EDGE) & (e_t < 0.6))[:-1]])
     lined_up = np.concatenate([[False], (x_rl > 0)[:-1] & (x_lr < 0)[:-1]])
     near = {e: np.concatenate([[False], (readings[e] < 1.0)[:-1]]) for e in ("e_t", "e_l", "e_r")}
     behind = np.concatenate([[False], ((y_tb > -1.0) & (y_tb < -0.2))[:-1]])
@@ -137,6 +143,22 @@ def chain_links(readings: Readings, deadband: Callable[[str], float], soon: int,
                 falling,
             )
             for side, edge in (("far", "e_t"), ("left", "e_l"), ("right", "e_r"))
+        ),
+        link(
+            "block pushed past the far edge",
+            f"e_t'→− ⇒ e_t→(−∞, {_PAST})",
+            f"{_PAST} < e_t < 0.6",
+            d["e_t"] == -1,
+            before_past,
+            onsets(past),
+        ),
+        link(
+            "block past the far edge falls",
+            f"e_t→(−∞, {_PAST}) ⇒ z_f'→−",
+            "∅",
+            past,
+            everywhere,
+            falling,
         ),
         link("block hits the floor", "z_f'→− ⇒ bang→1", "∅", d["z_f"] == -1, everywhere, bang),
     ]

@@ -52,13 +52,15 @@ def test_the_block_stays_put_when_the_hand_passes_by(driver) -> None:
     )
 
 
-def test_a_pushed_block_stops_soon_after_the_hand_stops(driver) -> None:
+def test_a_hit_block_slides_on_then_stops_without_turning(driver) -> None:
     driver.approach("left")
     driver.command(1.0, 0.0, 6)
     moving = driver.command(0.0, 0.0, 1)
-    rest = driver.command(0.0, 0.0, 20)
-    assert moving["e_r"] - rest["e_r"] < 0.5
+    rest = driver.command(0.0, 0.0, 40)
+    assert 1.2 < moving["e_r"] - rest["e_r"] < 2.2  # friction 0.06: it slides on about 2 units
     assert driver.command(0.0, 0.0, 1)["e_r"] == pytest.approx(rest["e_r"], abs=1e-4)
+    _, (x, y, z, w) = driver.world.block_pose()
+    assert abs(z) < 1e-6  # no turn about the vertical
 
 
 def test_block_moved_steps_count_the_pushes_not_the_passes(driver) -> None:
@@ -73,4 +75,4 @@ def test_block_moved_steps_count_the_pushes_not_the_passes(driver) -> None:
     driver.command(1.0, 0.0, 6)
     driver.command(0.0, 0.0, 20)
     assert touched == start  # approaching stops short of the block
-    assert world.block_moved_steps - touched == 7  # the 6 pushing steps and 1 of sliding
+    assert world.block_moved_steps - touched == 19  # 6 pushing steps, 13 sliding on

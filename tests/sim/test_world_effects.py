@@ -23,7 +23,7 @@ def babble() -> dict[str, np.ndarray]:
     with World(seed=0) as world:
         rows = [world.reset()]
         rows += [world.step(m) for m in islice(random_motors(np.random.default_rng(0)), STEPS)]
-        assert 10 <= world.replacement_reasons["fell"] <= 40
+        assert 20 <= world.replacement_reasons["fell"] <= 60
     values = {name: np.array([row[name] for row in rows]) for name in rows[0]}
     for motor in ("u_x", "u_y"):
         values[motor] = np.append(values[motor][1:], values[motor][-1])
@@ -60,21 +60,24 @@ def _probabilities(cause: np.ndarray, effect: np.ndarray) -> tuple[int, float, f
 
 @pytest.mark.parametrize(
     ("relation", "landmark", "upwards", "edge"),
-    [("x_rl", 0.0, True, "e_r"), ("x_lr", 0.0, False, "e_l"), ("y_tb", 0.0, True, "e_t")],
+    [("x_rl", -0.2, True, "e_r"), ("x_lr", 0.2, False, "e_l"), ("y_tb", -0.2, True, "e_t")],
 )
 def test_touching_the_block_makes_it_move_many_times_the_base_rate(
     babble, relation, landmark, upwards, edge
 ) -> None:
+    """The hand coming within 0.2 of a side is followed by the block moving away: 0.12-0.14 of
+    the time against a base rate of 0.012-0.014 (10x). Exactly at 0 the slippery block moves off
+    in the same step as the contact, so the crossing of 0 itself is rarer before the effect."""
     cause = _crosses(babble[relation], landmark, upwards)
     count, given, base = _probabilities(cause, _becomes(_direction(babble[edge]), -1.0))
     assert count >= 100
-    assert given >= 0.06 and given >= 3 * base
+    assert given >= 0.1 and given >= 5 * base
 
 
 def test_the_block_falling_is_followed_by_bang(babble) -> None:
     cause = _becomes(_direction(babble["z_f"]), -1.0)
     count, given, base = _probabilities(cause, _becomes(babble["bang"], 1.0))
-    assert count >= 10 and given >= 0.4 and base < 0.01
+    assert count >= 10 and given >= 0.4 and base < 0.02
 
 
 def test_motor_commands_move_the_hand_and_its_reach_stops_it(babble) -> None:
