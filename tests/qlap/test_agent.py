@@ -342,3 +342,34 @@ def test_rest_ends_the_wait_of_a_plan_pressed_against_the_end(
         reading = world.step(agent.step(reading))
         lived += 1
     assert lived == steps
+
+
+class _FakeDBN:
+    """Just what Agent._reachable_context reads of a DBN."""
+
+    deterministic_reliability = 0.75
+
+    def __init__(self, context, table):
+        self.context, self._table = context, table
+
+    def table(self):
+        return dict(self._table)
+
+    def rel(self, value):
+        successes, trials = self._table[value]
+        return (successes + 1) / (trials + 2)
+
+
+def test_a_dbn_reliable_only_while_already_moving_is_no_plan_until_that_can_be_done():
+    from qlap.actions import Action
+    from qlap.qualitative import DIRECTION_NEGATIVE, DIRECTION_ZERO
+
+    agent = Agent(Line.variables, FAST, seed=0)
+    moving_down = _FakeDBN(("x'",), {(DIRECTION_NEGATIVE,): (19, 20), (DIRECTION_ZERO,): (1, 20)})
+    assert not agent._reachable_context(moving_down)  # "x' = −" has no action yet
+    agent.actions[X_DOWN] = Action(X_DOWN, motor=False)
+    assert agent._reachable_context(moving_down)
+    at_rest = _FakeDBN(("x'",), {(DIRECTION_ZERO,): (19, 20)})
+    assert Agent(Line.variables, FAST, seed=0)._reachable_context(at_rest)
+    few = _FakeDBN(("x'",), {(DIRECTION_NEGATIVE,): (8, 9)})
+    assert not agent._reachable_context(few)  # 9 trials: below min_context_count
