@@ -3,7 +3,8 @@
 QLAP reaches ``bang`` only through a chain of sufficiently deterministic DBNs (QLAP.md §3
 restriction 1, §4: some context value with rel above 0.75): the hand moves; the hand, lined up
 with the block, reaches its near side and the block moves away; the block, near the far edge,
-starts to fall; the falling block hits the floor.  This command babbles the world (the motor
+starts to fall (or: is pushed 0.3 past the far edge, and then falls); the falling block hits the
+floor.  This command babbles the world (the motor
 babble of QLAP.md §8, as ``qlap inspect`` does) and measures each link with the best context and
 landmarks a learner could find, placed by hand (contact at ``y_tb = −0.2``, ``x_rl > 0`` and
 ``x_lr < 0`` for "lined up", ``e_t < 1`` for "near the far edge"), counting the consequent
