@@ -61,14 +61,25 @@ def study_summary(record: StudyRecord, data: dict[str, ConditionData]) -> dict:
     """Everything the study page and the report show, JSON-ready."""
     curves = {c: stats.mean_curve(d.steps, d.series["reward"]) for c, d in data.items()}
     areas = {c: stats.area_under_curve(d.steps, d.series["reward"]) for c, d in data.items()}
+    # Each agent is evaluated on its own episodes, so its babbling baseline differs; the gain
+    # over that baseline is what learning adds.
+    gains = {
+        c: stats.area_under_curve(d.steps, d.series["reward"] - d.series["baseline"])
+        for c, d in data.items()
+    }
+    summary = _summary(curves, areas)
+    gain_test = _welch(gains)
+    summary["gain_areas"] = {c: _sample(a) for c, a in gains.items()}
+    summary["gain_welch"] = None if gain_test is None else gain_test.__dict__
     return {
         "study": record.to_dict(),
         "conditions": {c: _condition(d) for c, d in data.items()},
         "figures": [_figure(f, data) for f in FIGURES],
-        "summary": _summary(curves, areas),
+        "summary": summary,
         "markdown": {
             "reward_table": stats.reward_table(curves),
-            "summary_table": stats.summary_table(areas, curves, _welch(areas)),
+            "summary_table": stats.summary_table(areas, curves, _welch(areas))
+            + "\n\n" + stats.gain_sentence(gains, gain_test),
         },
     }
 

@@ -171,6 +171,27 @@ def _final(curve: Curve) -> str:
     return format_mean(curve.mean[i], curve.stderr[i])
 
 
+def gain_sentence(gains: Mapping[str, np.ndarray], test: WelchTest | None) -> str:
+    """Markdown: each condition's area under (reward − the agent's own babbling baseline), and
+    Welch's test on it. Agents are evaluated on their own episodes, so baselines differ between
+    agents; the gain is what the agent adds to babbling."""
+    parts = []
+    for name, area in gains.items():
+        finite = area[~np.isnan(area)]
+        mean = float(finite.mean()) if finite.size else math.nan
+        parts.append(f"{name} {format_mean(mean, _stderr(finite))}")
+    line = (
+        "Gain over each agent's own babbling baseline (area under reward − baseline, reward × "
+        f"10000 steps): {'; '.join(parts)}."
+    )
+    if test is None:
+        return line + " Welch's t-test on the gain: not computed."
+    return line + (
+        f" Welch's t-test on the gain, {test.first} vs {test.second}: t = {test.statistic:.3f}, "
+        f"df = {test.degrees_of_freedom:.1f}, p = {test.p_value:.4g}."
+    )
+
+
 def welch_sentence(test: WelchTest | None) -> str:
     """One line stating the test's result (or why there is none)."""
     if test is None:

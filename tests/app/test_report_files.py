@@ -77,6 +77,10 @@ def test_summary_gives_mean_stderr_areas_and_welch(logged):
     assert welch["degrees_of_freedom"] == pytest.approx(2.0)
     assert welch["p_value"] == pytest.approx(0.10557280900008412)
     assert summary["summary"]["half_final_step"] == {"transfer": 10_000, "non-transfer": 10_000}
+    # Gains over the babbling baseline (-3 then -2): non-transfer (4, 5) and (6, 7).
+    assert summary["summary"]["gain_areas"]["non-transfer"]["values"] == [4.5, 6.5]
+    assert summary["summary"]["gain_areas"]["transfer"]["mean"] == 9.5
+    assert summary["summary"]["gain_welch"]["statistic"] == pytest.approx(4 / math.sqrt(2))
     fig3 = summary["figures"][0]
     reward = [t for t in fig3["traces"] if t["series"] == "reward"]
     assert [(t["condition"], t["mean"], t["stderr"]) for t in reward] == [
@@ -101,6 +105,9 @@ def test_report_files_carry_the_logged_numbers(logged, tmp_path):
     assert "| 10000 | 6.00 ± 1.00 (n=2) | 2.00 ± 1.00 (n=2) |" in text
     assert "| transfer | 2 | 7.00 ± 1.00 | 8.00 ± 1.00 | 10000 |" in text
     assert "t = 2.828, df = 2.0, p = 0.1056" in text
+    assert ("Gain over each agent's own babbling baseline (area under reward − baseline, reward "
+            "× 10000 steps): transfer 9.50 ± 1.00; non-transfer 5.50 ± 1.00. Welch's t-test on "
+            "the gain, transfer vs non-transfer: t = 2.828, df = 2.0, p = 0.1056.") in text
     # The figures' data: transfer (T) then non-transfer (N) for each series, at each step.
     assert ("| 20000 | 8.00 ± 1.00 | 4.00 ± 1.00 | 6.0 ± 0.0 | 6.0 ± 0.0 | 2.0 ± 0.0 "
             "| 2.0 ± 0.0 | 10.0 ± 0.0 | 10.0 ± 0.0 | 12.0 ± 0.0 | 12.0 ± 0.0 |") in text
