@@ -184,19 +184,14 @@ def gain_sentence(gains: Mapping[str, np.ndarray], test: WelchTest | None) -> st
         "Gain over each agent's own babbling baseline (area under reward − baseline, reward × "
         f"10000 steps): {'; '.join(parts)}."
     )
-    if test is None:
-        return line + " Welch's t-test on the gain: not computed."
-    return line + (
-        f" Welch's t-test on the gain, {test.first} vs {test.second}: t = {test.statistic:.3f}, "
-        f"df = {test.degrees_of_freedom:.1f}, p = {test.p_value:.4g}."
-    )
+    return line + " " + welch_sentence(test, "the gain")
 
 
-def welch_sentence(test: WelchTest | None) -> str:
-    """One line stating the test's result (or why there is none)."""
+def welch_sentence(test: WelchTest | None, on: str = "the area") -> str:
+    """One line stating the test's result on ``on`` (or why there is none)."""
     if test is None:
-        return "Welch's t-test: not computed (fewer than 2 complete agents in a condition)."
+        return f"Welch's t-test on {on}: not computed (fewer than 2 complete agents in a condition)."
     return (
-        f"Welch's t-test on the area, {test.first} vs {test.second}: "
+        f"Welch's t-test on {on}, {test.first} vs {test.second}: "
         f"t = {test.statistic:.3f}, df = {test.degrees_of_freedom:.1f}, p = {test.p_value:.4g}."
     )
