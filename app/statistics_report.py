@@ -190,7 +190,9 @@ def gain_sentence(gains: Mapping[str, np.ndarray], test: WelchTest | None) -> st
 def welch_sentence(test: WelchTest | None, on: str = "the area") -> str:
     """One line stating the test's result on ``on`` (or why there is none)."""
     if test is None:
-        return f"Welch's t-test on {on}: not computed (fewer than 2 complete agents in a condition)."
+        return (
+            f"Welch's t-test on {on}: not computed (fewer than 2 complete agents in a condition)."
+        )
     return (
         f"Welch's t-test on {on}, {test.first} vs {test.second}: "
         f"t = {test.statistic:.3f}, df = {test.degrees_of_freedom:.1f}, p = {test.p_value:.4g}."
