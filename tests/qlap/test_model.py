@@ -121,6 +121,19 @@ def test_direction_contexts_variant_keeps_directions_out_of_contexts():
     assert contexts[False][("u→(0, +∞)", "x'→0")] == ("x",)
 
 
+@pytest.mark.parametrize(("lead", "landmark"), [(0, -3.95), (2, 4.83)])
+def test_event_landmark_lead_finds_the_level_crossed_just_before_the_event(lead, landmark):
+    """bang rings in the very step x passes 5: at lead 0 the candidates are values at the ring,
+    crossed with it, not before it, and the landmark found predicts something else; at lead 2
+    the value two steps before the ring is a candidate, and its crossing predicts the ring."""
+    model = Model(SPECS, dataclasses.replace(Params(), event_landmark_lead=lead))
+    for t, (reading, motors) in enumerate(pushing_world(4000, seed=1), start=1):
+        model.sense(t, reading)
+        model.act(t, motors)
+    [(name, value)] = model.learn_landmarks(4000).added
+    assert (name, round(value, 2)) == ("x", landmark)
+
+
 @pytest.mark.parametrize(
     ("source", "babbled", "added"),
     [("all", False, ["x"]), ("babbling", True, ["x"]), ("babbling", False, [])],
