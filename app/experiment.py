@@ -101,6 +101,14 @@ def agent_seed(study_seed: int, condition: str, index: int) -> int:
     return int(np.random.SeedSequence(study_seed, spawn_key=key).generate_state(1)[0])
 
 
+def paired_evaluation_seed(study_seed: int, index: int) -> int:
+    """The evaluation seed base of agent ``index`` in *both* conditions: the transfer and the
+    non-transfer agent ``index`` are evaluated on the same episodes, so their babbling baselines
+    are equal and Fig. 3 compares like with like."""
+    key = (len(CONDITIONS), index)
+    return int(np.random.SeedSequence(study_seed, spawn_key=key).generate_state(1)[0])
+
+
 def phase_offset(config: StudyConfig, condition: str) -> int:
     """The step at which a condition's curves start: the transfer condition's second phase."""
     return config.steps if condition == "transfer" else 0
@@ -117,6 +125,7 @@ def run_config(config: StudyConfig, condition: str, index: int):
         checkpoint_every=config.checkpoint_every,
         params=config.params,
         reset_at_checkpoint=True,
+        evaluation_seed_base=paired_evaluation_seed(config.seed, index),
     )
     if condition == "non-transfer":
         return RunConfig(steps=config.steps, hidden=(), **common)

@@ -71,6 +71,10 @@ class RunConfig:
     reset_at_checkpoint: bool = False
     """Reset the world at each checkpoint as a resume does, so a resumed run continues exactly
     as the uninterrupted one (the experiment's agents)."""
+    evaluation_seed_base: int | None = None
+    """When set, the evaluation's seed (its episodes and babbling baseline) derives from this
+    instead of the run's seed: a study gives agent i of both conditions the same one, so their
+    evaluations are paired."""
 
     def validate(self) -> None:
         """Raise :class:`RunConfigError` naming the first bad field."""
@@ -96,8 +100,9 @@ class RunConfig:
 
     @property
     def evaluation_seed(self) -> int:
-        """The evaluation's own seed, derived from the run's seed."""
-        return int(np.random.SeedSequence([self.seed, 9]).generate_state(1)[0])
+        """The evaluation's own seed, derived from the run's seed (or ``evaluation_seed_base``)."""
+        base = self.seed if self.evaluation_seed_base is None else self.evaluation_seed_base
+        return int(np.random.SeedSequence([base, 9]).generate_state(1)[0])
 
     def to_dict(self) -> dict:
         data = dataclasses.asdict(self)

@@ -69,6 +69,23 @@ def test_conditions_are_the_papers():
     assert transfer.evaluate_after == 150_000 and plain.evaluate_after == 0
 
 
+def test_agent_i_of_both_conditions_is_evaluated_on_the_same_episodes():
+    config = StudyConfig(steps=150_000)
+    plain, transfer = run_config(config, "non-transfer", 3), run_config(config, "transfer", 3)
+    assert plain.seed != transfer.seed
+    assert plain.evaluation_seed == transfer.evaluation_seed
+    assert plain.evaluation_seed != run_config(config, "non-transfer", 4).evaluation_seed
+
+
+def test_paired_agents_share_their_babbling_baseline(tiny):
+    by_agent = {}
+    for (condition, agent), got in numbers(tiny, "tiny").items():
+        by_agent.setdefault(agent, {})[condition] = {e[3] for e in got["evaluations"]}
+    for agent, baselines in by_agent.items():
+        assert len(baselines["transfer"]) == 1  # computed once per run
+        assert baselines["transfer"] == baselines["non-transfer"], agent
+
+
 def test_tiny_study_lands_in_the_log(tiny):
     record = study.find_study(tiny, "tiny")
     assert record.status == "finished"
