@@ -61,8 +61,8 @@ def study_summary(record: StudyRecord, data: dict[str, ConditionData]) -> dict:
     """Everything the study page and the report show, JSON-ready."""
     curves = {c: stats.mean_curve(d.steps, d.series["reward"]) for c, d in data.items()}
     areas = {c: stats.area_under_curve(d.steps, d.series["reward"]) for c, d in data.items()}
-    # Each agent is evaluated on its own episodes, so its babbling baseline differs; the gain
-    # over that baseline is what learning adds.
+    # Agents are evaluated on their own episodes (paired only across conditions), so baselines
+    # differ from agent to agent; the gain over that baseline is what learning adds.
     gains = {
         c: stats.area_under_curve(d.steps, d.series["reward"] - d.series["baseline"])
         for c, d in data.items()

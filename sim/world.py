@@ -250,19 +250,20 @@ class World:
             physicsClientId=client,
         )
         p.stepSimulation(physicsClientId=client)
-        self._unturn_block(client)
+        pose = self._unturn_block(client)
         self.steps += 1
-        return self._sense()
+        return self._sense(pose)
 
-    def _unturn_block(self, client: int) -> None:
+    def _unturn_block(self, client: int) -> Pose:
         """Take out any turn of the block about the vertical (yaw), keeping its tipping (roll,
         pitch), position and velocity: the block's sides stay parallel to the table's edges, so
         ``x_rl``, ``x_lr`` and ``y_tb`` measure its sides, as in the paper's Fig. 2 (README,
-        *The world*)."""
-        position, orientation = p.getBasePositionAndOrientation(self._block, physicsClientId=client)
+        *The world*). Returns the block's pose, read once for this and :meth:`_sense`."""
+        pose = p.getBasePositionAndOrientation(self._block, physicsClientId=client)
+        position, orientation = pose
         roll, pitch, yaw = p.getEulerFromQuaternion(orientation)
         if abs(yaw) < YAW_TOLERANCE:
-            return
+            return pose
         linear, angular = p.getBaseVelocity(self._block, physicsClientId=client)
         p.resetBasePositionAndOrientation(
             self._block, position, p.getQuaternionFromEuler((roll, pitch, 0.0)),
@@ -271,14 +272,17 @@ class World:
         p.resetBaseVelocity(
             self._block, linear, (angular[0], angular[1], 0.0), physicsClientId=client
         )
+        return p.getBasePositionAndOrientation(self._block, physicsClientId=client)
 
-    def _sense(self) -> dict[str, float]:
+    def _sense(self, pose: Pose | None = None) -> dict[str, float]:
+        """The reading after a step; ``pose``: the block's, when the caller has just read it."""
         client = self._client
         (joint_x, joint_y) = p.getJointStates(self._hand, HAND_JOINTS, physicsClientId=client)
         # The reach limits hold to rounding (≈1e-15); clamping keeps readings inside the ranges.
         self._hand_x = hand_x = min(REACH_X[1], max(REACH_X[0], joint_x[0]))
         self._hand_y = hand_y = min(REACH_Y[1], max(REACH_Y[0], joint_y[0]))
-        pose = p.getBasePositionAndOrientation(self._block, physicsClientId=client)
+        if pose is None:
+            pose = p.getBasePositionAndOrientation(self._block, physicsClientId=client)
         before = self._block_pose[0]
         if max(abs(pose[0][i] - before[i]) for i in range(3)) > BLOCK_MOVED:
             self.block_moved_steps += 1

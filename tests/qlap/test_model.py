@@ -200,3 +200,13 @@ def test_quiet_steps_touch_no_pair_statistics():
     assert model.pairs.pairs == pairs and model.pairs.occurrences == counts
     assert len(model.pairs.pending) == 0
     assert len(model.history.events) <= model.params.history_steps
+
+
+def test_moving_is_whether_some_direction_of_change_is_not_zero():
+    model = Model(SPECS, Params())
+    model.sense(1, {"x": 1.0, "bang": 0.0})
+    assert not model.moving()
+    model.sense(2, {"x": 2.0, "bang": 0.0})
+    assert model.moving()
+    model.sense(3, {"x": 2.0, "bang": 0.0})
+    assert not model.moving()
