@@ -58,6 +58,7 @@ def choose_context_variable(
     min_entropy_gain: float,
     min_reliability_gain: float,
     min_evidence: float = 0.0,
+    needs_reliability_gain: bool = False,
 ) -> ContextChoice | None:
     """Pick the candidate that most improves the DBN, if any improves it enough (§4).
 
@@ -68,7 +69,9 @@ def choose_context_variable(
     that lowers the entropy most wins (ranked by the rise in brel instead, a rare context
     value with a high rel such as "the block is already moving" beat the causes); it
     qualifies when one gain reaches its threshold and the evidence, trials × entropy drop in
-    nats (half the likelihood-ratio statistic), reaches ``min_evidence``.
+    nats (half the likelihood-ratio statistic), reaches ``min_evidence``.  With
+    ``needs_reliability_gain`` only the rise in brel qualifies (over values with at least
+    ``min_count`` trials), so a drop in entropy on a handful of trials does not.
     """
     trials = counts[..., TRIALS].astype(float)
     successes = counts[..., SUCCESSES].astype(float)
@@ -85,7 +88,10 @@ def choose_context_variable(
         allowed
         & (base_trials.sum(axis=0) > 0)
         & (evidence >= min_evidence)
-        & ((entropy_gain >= min_entropy_gain) | (reliability_gain >= min_reliability_gain))
+        & (
+            (reliability_gain >= min_reliability_gain)
+            | (~needs_reliability_gain & (entropy_gain >= min_entropy_gain))
+        )
     )
     if not qualifies.any():
         return None

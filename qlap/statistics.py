@@ -57,6 +57,10 @@ class PairStatistics:
         # n(E1) at the moment E2's variable restarted, so n(E1 ∧ soon E2) has the right base.
         self.baselines: dict[tuple[str, int], int] = {}
         self.start: dict[str, int] = {}
+        # Restarts of single events (a landmark split one interval): per restarted event its
+        # start step, and n(E1) at that moment per (restarted E2, E1).
+        self.event_start: dict[int, int] = {}
+        self.event_baselines: dict[tuple[int, int], int] = {}
         self.pending: deque[_Occurrence] = deque()
         self.now = 0
 
@@ -77,9 +81,11 @@ class PairStatistics:
             self.pending.append(_Occurrence(t, event, self.variable_of(event)))
         self._resolve(t)
 
+    def _start_of(self, event: int) -> int:
+        return max(self.start.get(self.variable_of(event), 0), self.event_start.get(event, 0))
+
     def _count_soon(self, t: int, event: int) -> None:
-        variable_start = self.start.get(self.variable_of(event), 0)
-        first_new = max(t - self.window, self.last_time.get(event, NEVER), variable_start)
+        first_new = max(t - self.window, self.last_time.get(event, NEVER), self._start_of(event))
         self.soon_steps[event] = self.soon_steps.get(event, 0) + max(0, t - first_new)
         self.last_time[event] = t
 
@@ -97,11 +103,15 @@ class PairStatistics:
 
     def antecedent_count(self, e1: int, e2: int) -> int:
         """Occurrences of ``e1`` that count towards the pair ``(e1, e2)``."""
-        return self.count(e1) - self.baselines.get((self.variable_of(e2), e1), 0)
+        baseline = max(
+            self.baselines.get((self.variable_of(e2), e1), 0),
+            self.event_baselines.get((e2, e1), 0),
+        )
+        return self.count(e1) - baseline
 
     def base_probability(self, event: int) -> float:
         """``P(soon E)``: the fraction of counted steps with ``E`` in their window."""
-        steps = self.now - self.start.get(self.variable_of(event), 0) + 1
+        steps = self.now - self._start_of(event) + 1
         if steps <= 0:
             return 0.0
         return min(1.0, self.soon_steps.get(event, 0) / steps)
@@ -146,6 +156,40 @@ class PairStatistics:
         for occurrence in self.pending:
             occurrence.followers = {e for e in occurrence.followers if self.variable_of(e) != name}
         self.start[name] = t + 1
+        self.event_start = {e: n for e, n in self.event_start.items() if e not in on_variable}
+        self.event_baselines = {
+            key: n
+            for key, n in self.event_baselines.items()
+            if key[0] not in on_variable and key[1] not in on_variable
+        }
+
+    def restart_events(self, gone: set[int], new: set[int], t: int) -> None:
+        """Forget every statistic involving the events in ``gone`` (the event of an interval a
+        landmark split at ``t``: it never happens again) and count the events in ``new`` (the
+        parts of that interval) from ``t + 1`` on; the other events of the variable keep their
+        statistics (:attr:`Params.landmark_restarts` = "interval")."""
+        both = gone | new
+        self.pairs = {
+            pair: n for pair, n in self.pairs.items() if pair[0] not in both and pair[1] not in both
+        }
+        for event in both:
+            self.occurrences.pop(event, None)
+            self.soon_steps.pop(event, None)
+            self.last_time.pop(event, None)
+            self.event_start.pop(event, None)
+        self.baselines = {key: n for key, n in self.baselines.items() if key[1] not in both}
+        self.event_baselines = {
+            key: n
+            for key, n in self.event_baselines.items()
+            if key[0] not in both and key[1] not in both
+        }
+        for event in new:
+            self.event_start[event] = t + 1
+            for e1, n in self.occurrences.items():
+                self.event_baselines[(event, e1)] = n
+        self.pending = deque(o for o in self.pending if o.event not in both)
+        for occurrence in self.pending:
+            occurrence.followers -= both
 
     def to_state(self) -> dict:
         """JSON-ready state (keys flattened to lists)."""
@@ -158,6 +202,8 @@ class PairStatistics:
             "pairs": [[a, b, n] for (a, b), n in sorted(self.pairs.items())],
             "baselines": [[v, e, n] for (v, e), n in sorted(self.baselines.items())],
             "start": sorted(self.start.items()),
+            "event_start": sorted(self.event_start.items()),
+            "event_baselines": [[a, b, n] for (a, b), n in sorted(self.event_baselines.items())],
             "pending": [[o.time, o.event, o.variable, sorted(o.followers)] for o in self.pending],
         }
 
@@ -172,6 +218,10 @@ class PairStatistics:
         stats.pairs = {(int(a), int(b)): int(n) for a, b, n in data["pairs"]}
         stats.baselines = {(str(v), int(e)): int(n) for v, e, n in data["baselines"]}
         stats.start = {str(v): int(n) for v, n in data["start"]}
+        stats.event_start = {int(e): int(n) for e, n in data.get("event_start", [])}
+        stats.event_baselines = {
+            (int(a), int(b)): int(n) for a, b, n in data.get("event_baselines", [])
+        }
         for time, event, variable, followers in data["pending"]:
             occurrence = _Occurrence(int(time), int(event), str(variable))
             occurrence.followers = {int(f) for f in followers}

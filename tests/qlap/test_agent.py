@@ -373,3 +373,32 @@ def test_a_dbn_reliable_only_while_already_moving_is_no_plan_until_that_can_be_d
     assert Agent(Line.variables, FAST, seed=0)._reachable_context(at_rest)
     few = _FakeDBN(("x'",), {(DIRECTION_NEGATIVE,): (8, 9)})
     assert not agent._reachable_context(few)  # 9 trials: below min_context_count
+
+
+def test_follow_through_holds_the_motors_after_an_exploration_action_completes():
+    agent = Agent(Line.variables, replace(FAST, follow_through_steps=3), seed=5)
+    world = Line()
+    reading = live(agent, world, 4000)
+    for _ in range(20000):
+        motors = agent.step(reading)
+        reading = world.step(motors)
+        if agent.follow_until is not None:
+            break
+    assert agent.follow_until == agent.t + 3 and agent.stack == [] and agent.babble is None
+    held = []
+    for _ in range(2):
+        out = agent.step(reading)
+        reading = world.step(out)
+        held.append((out == motors, agent.stack == [], agent.babble is None))
+    assert held == [(True, True, True), (True, True, True)]
+    agent.step(reading)
+    assert agent.follow_until is None and (agent.stack != [] or agent.babble is not None)
+
+
+def test_follow_through_off_by_default_starts_the_next_action_at_once():
+    agent = Agent(Line.variables, FAST, seed=5)
+    world = Line()
+    reading = live(agent, world, 4000)
+    for _ in range(2000):
+        reading = world.step(agent.step(reading))
+        assert agent.follow_until is None and (agent.stack != [] or agent.babble is not None)

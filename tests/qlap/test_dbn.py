@@ -217,3 +217,19 @@ def test_candidate_column_is_recounted_in_the_new_quantity_space():
     assert counts[0, 1, :, 0].tolist() == [2, 0, 3]  # trials below, at, above 5
     assert counts[0, 1, :, 1].tolist() == [0, 0, 3]  # successes
     assert counts[0, 0, :, 0].tolist() == [5, 0, 0]  # the other column is untouched
+
+
+def test_choose_context_variable_on_a_handful_of_trials_needs_a_rise_in_brel_when_asked():
+    # 14 trials, 1 success; variable 0 puts the success alone in a value of its own
+    counts = np.zeros((1, 1, 2, 2), dtype=np.int64)
+    counts[0, 0, :, 0] = [1, 13]
+    counts[0, 0, :, 1] = [1, 0]
+    choice = choose_context_variable(counts, np.array([True]), 10, 0.05, 0.05)
+    assert choice.variable == 0 and choice.entropy_gain >= 0.05  # QLAP.md §4: entropy qualifies
+    assert choice.entropy_gain == pytest.approx(0.150, abs=0.001)
+    assert choice.reliability == pytest.approx(1 / 15)  # the 13-trial value; brel fell
+    assert choose_context_variable(counts, np.array([True]), 10, 0.05, 0.05, 0.0, True) is None
+    # with 20 trials in the good value, 15 of them successes, brel rises and it qualifies
+    counts[0, 0, 0] = [20, 15]
+    choice = choose_context_variable(counts, np.array([True]), 10, 0.05, 0.05, 0.0, True)
+    assert choice.variable == 0 and choice.reliability == pytest.approx(16 / 22)

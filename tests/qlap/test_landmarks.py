@@ -101,8 +101,43 @@ def test_crossing_that_predicts_an_event_gives_an_event_landmark():
     assert model.learn_landmarks(6000).added == []  # every event is explained now
 
 
+def _threshold_model(restarts):
+    """A model of the threshold world whose DBN ``motor up ⇒ light on`` has context ``x``
+    (landmark 2), ready for a landmark at 3 on ``x``."""
+    model = Model(THRESHOLD_SPECS, Params(landmark_restarts=restarts))
+    model.add_landmark("x", 2.0)
+    drive(model, threshold_world(2000, seed=0))
+    model.learn_dbns(2000)
+    drive(model, threshold_world(4000, seed=1), start=2001)
+    model.grow_contexts(6000)
+    model.learn_dbns(6000)
+    return model, model.dbn_for(MOTOR_UP, LIGHT_ON)
+
+
+def test_landmark_split_keeps_the_other_intervals_statistics_by_default():
+    model, dbn = _threshold_model("interval")
+    assert dbn.context == ("x",)
+    table = dbn.table()
+    assert sorted(table) == [(0,), (2,)]
+    low = model.events.find(Event("x", -math.inf, 2.0))
+    high = model.events.find(Event("x", 2.0, math.inf))
+    low_pairs = {pair: n for pair, n in model.pairs.pairs.items() if low in pair}
+    assert low_pairs and model.pairs.count(low) > 0 and model.pairs.count(high) > 0
+    change = model.add_landmark("x", 3.0)
+    assert change.invalidated == {Event("x", 2.0, math.inf)}
+    # the row of x < 2 is kept; the row of the split interval (2, +inf) is forgotten
+    assert dbn.table() == {(0,): table[(0,)]}
+    assert {pair: n for pair, n in model.pairs.pairs.items() if low in pair} == low_pairs
+    assert model.pairs.count(high) == 0
+    parts = [model.events.find(Event("x", *b)) for b in ((2.0, 3.0), (3.0, 3.0), (3.0, math.inf))]
+    assert None not in parts and all(model.pairs.count(e) == 0 for e in parts)
+    drive(model, threshold_world(1000, seed=2), start=6001)
+    assert set(dbn.table()) == {(0,), (2,), (4,)}
+    assert dbn.table()[(0,)][1] > table[(0,)][1]
+
+
 def test_landmark_split_deletes_dbns_on_the_interval_and_restarts_context_statistics():
-    model = Model(THRESHOLD_SPECS, Params())
+    model = Model(THRESHOLD_SPECS, Params(landmark_restarts="variable"))
     model.add_landmark("x", 2.0)
     drive(model, threshold_world(2000, seed=0))
     model.learn_dbns(2000)

@@ -4,7 +4,7 @@ import pytest
 
 from qlap.statistics import PairStatistics
 
-VARIABLE = {0: "a", 1: "b", 2: "c", 3: "a"}
+VARIABLE = {0: "a", 1: "b", 2: "c", 3: "a", 4: "b", 5: "b"}
 
 
 def _stats(window=3):
@@ -76,6 +76,27 @@ def test_restart_variable_forgets_its_pairs_and_rebases_the_others():
     assert stats.antecedent_count(0, 1) == 1  # only the occurrence of a after b restarted
     assert stats.antecedent_count(0, 2) == 2
     assert stats.pairs[(0, 1)] == 1
+
+
+def test_restart_events_forgets_only_the_split_interval_and_counts_its_parts_afresh():
+    # event 1 (b's split interval) and 2 (c) both follow a (0); event 4 is a part of 1
+    stats = _stats()
+    _feed(stats, {1: [0], 2: [1, 2], 5: [0], 6: [2], 7: [5]}, 10)
+    assert stats.pairs == {(0, 1): 1, (0, 2): 2, (0, 5): 1, (1, 0): 1, (2, 0): 1, (2, 5): 1}
+    assert stats.count(5) == 1
+    stats.restart_events({1}, {4}, 10)
+    # b's other event (5) and c keep their statistics
+    assert stats.pairs == {(0, 2): 2, (0, 5): 1, (2, 0): 1, (2, 5): 1}
+    assert stats.count(1) == 0 and stats.count(5) == 1 and stats.count(0) == 2
+    assert stats.base_probability(4) == 0.0
+    _feed_from(stats, {12: [0], 13: [4]}, 11, 20)
+    assert stats.antecedent_count(0, 4) == 1  # only the occurrence of a after the split
+    assert stats.antecedent_count(0, 2) == 3 and stats.antecedent_count(0, 5) == 3
+    assert stats.pairs[(0, 4)] == 1
+    # P(soon 4): steps 11 and 12 (13 in their window) of the 10 steps 11-20 since the split
+    assert stats.base_probability(4) == 2 / 10
+    copy = PairStatistics.from_state(stats.to_state(), VARIABLE.__getitem__)
+    assert copy.to_state() == stats.to_state()
 
 
 def _feed_from(stats, steps, start, until):
