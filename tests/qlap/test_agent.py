@@ -402,3 +402,29 @@ def test_follow_through_off_by_default_starts_the_next_action_at_once():
     for _ in range(2000):
         reading = world.step(agent.step(reading))
         assert agent.follow_until is None and (agent.stack != [] or agent.babble is not None)
+
+
+def _plan_starts(params, steps=20000, seed=5):
+    """The backed-off rel (DBN.estimate) of every plan start's context value in the line world."""
+    agent = Agent(Line.variables, params, seed=seed)
+    seen = []
+    call = agent._call
+
+    def watched(goal, t, deadline, kind):
+        call(goal, t, deadline, kind)
+        frame = agent.stack[-1]
+        seen.append(agent.model.dbns[frame.plan_id].estimate(frame.start_state))
+
+    agent._call = watched
+    live(agent, Line(), steps)
+    return agent, seen
+
+
+def test_plans_start_only_inside_their_initiation_set():
+    _, free = _plan_starts(FAST)
+    assert len(free) > 100 and min(free) < 0.4  # QLAP.md §6: plans start anywhere
+    params = replace(FAST, plan_initiation_reliability=0.4, plan_choice="state")
+    agent, gated = _plan_starts(params)
+    assert len(gated) > 100 and min(gated) >= 0.4
+    up = agent.action("qa(x', (0, +∞))")
+    assert up is not None and up.status(agent.params) == CLOSED

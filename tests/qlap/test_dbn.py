@@ -233,3 +233,24 @@ def test_choose_context_variable_on_a_handful_of_trials_needs_a_rise_in_brel_whe
     counts[0, 0, 0] = [20, 15]
     choice = choose_context_variable(counts, np.array([True]), 10, 0.05, 0.05, 0.0, True)
     assert choice.variable == 0 and choice.reliability == pytest.approx(16 / 22)
+
+
+def test_estimate_backs_off_to_the_sub_context_with_enough_trials():
+    dbn = DBN(0, MOTOR_UP, LIGHT_ON, 0, 2, 3, 1, 10, 0.75, 10)
+    dbn.context = ("a", "b")
+    dbn._table = {(0, 0): [9, 10], (0, 1): [1, 4], (1, 0): [0, 12], (1, 1): [2, 3]}
+    assert dbn.estimate((0, 0)) == pytest.approx(10 / 12)  # enough trials: its own rel
+    # (0, 1): a = 0 has 14 trials (10 successes), b = 1 has 7 (too few): a's rel
+    assert dbn.estimate((0, 1)) == pytest.approx(11 / 16)
+    # (1, 1): a = 1 has 15 trials (2), b = 1 has 7: a's rel
+    assert dbn.estimate((1, 1)) == pytest.approx(3 / 17)
+    # (1, 2), never seen: a = 1 (15 trials, 2) and b = 2 (none): a's rel
+    assert dbn.estimate((1, 2)) == pytest.approx(3 / 17)
+    # (2, 2): neither sub-context has trials: rel over all 29 trials, 12 successes
+    assert dbn.estimate((2, 2)) == pytest.approx(13 / 31)
+    # (2, 0): b = 0 has 22 trials (9): b's rel
+    assert dbn.estimate((2, 0)) == pytest.approx(10 / 24)
+    # when both sub-contexts qualify, the lower rel: b = 1 now has 12 trials (6 successes)
+    dbn._table[(2, 1)] = [3, 5]
+    assert dbn.estimate((1, 1)) == pytest.approx(3 / 17)
+    assert dbn.estimate((0, 1)) == pytest.approx(7 / 14)

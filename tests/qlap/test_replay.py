@@ -1,0 +1,67 @@
+"""A new DBN's trials replayed from the history buffer (qlap/replay.py)."""
+
+import math
+
+import numpy as np
+
+from qlap.events import Event
+from qlap.model import Model
+from qlap.params import Params
+from qlap.replay import Replay
+from tests.qlap.test_landmarks import LIGHT_ON, MOTOR_UP, THRESHOLD_SPECS, drive, threshold_world
+
+X_HIGH = Event("x", 2.0, math.inf)
+X_RISING = Event("x'", 0.0, math.inf)
+PAIRS = [(MOTOR_UP, LIGHT_ON), (X_HIGH, LIGHT_ON), (X_RISING, LIGHT_ON)]
+
+
+def _model(**overrides):
+    model = Model(THRESHOLD_SPECS, Params(**overrides))
+    model.add_landmark("x", 2.0, t=0)
+    return model
+
+
+def test_replayed_trials_are_the_trials_the_dbn_would_have_had():
+    lived = _model()
+    watching = [lived._create_dbn(e1, e2, 0) for e1, e2 in PAIRS]
+    drive(lived, threshold_world(3000, seed=4))
+    replayed = _model()
+    drive(replayed, threshold_world(3000, seed=4))
+    replay = Replay.of(replayed)
+    for (e1, e2), original in zip(PAIRS, watching, strict=True):
+        dbn = replayed._create_dbn(e1, e2, 3001)
+        recorded = replay.seed(replayed, dbn)
+        assert recorded == original.total_trials > 100
+        assert dbn.table() == original.table()
+        assert np.array_equal(dbn.candidate_counts(), original.candidate_counts())
+        values, labels = dbn.filled_samples()
+        old_values, old_labels = original.filled_samples()
+        assert np.array_equal(labels, old_labels)
+        assert np.allclose(values, old_values, equal_nan=True)
+    # the motor DBN: the light follows u > 0 only where x > 2, about half the time
+    assert watching[0].table()[()][1] == 150
+    assert 0.3 < watching[0].rel(()) < 0.7
+
+
+def test_replay_counts_the_cause_ending_as_its_effect_when_asked():
+    lived = _model(count_cause_end_effects=True)
+    original = lived._create_dbn(X_HIGH, LIGHT_ON, 0)
+    drive(lived, threshold_world(3000, seed=4))
+    replayed = _model(count_cause_end_effects=True)
+    drive(replayed, threshold_world(3000, seed=4))
+    dbn = replayed._create_dbn(X_HIGH, LIGHT_ON, 3001)
+    Replay.of(replayed).seed(replayed, dbn)
+    assert dbn.table() == original.table()
+
+
+def test_learn_dbns_seeds_new_dbns_only_with_replay_history():
+    tables = {}
+    for replay in (False, True):
+        model = _model(replay_history=replay)
+        drive(model, threshold_world(2000, seed=0))
+        model.learn_dbns(2000)
+        dbn = model.dbn_for(MOTOR_UP, LIGHT_ON)
+        tables[replay] = dbn.table()
+    assert tables[False] == {}
+    successes, trials = tables[True][()]
+    assert trials == 100 and 0.3 < successes / trials < 0.7
