@@ -21,7 +21,6 @@ from qlap.qualitative import (
     DIRECTION_NEGATIVE,
     DIRECTION_POSITIVE,
     DIRECTION_ZERO,
-    MOTOR,
     NOMINAL,
 )
 
