@@ -65,3 +65,19 @@ def test_learn_dbns_seeds_new_dbns_only_with_replay_history():
     assert tables[False] == {}
     successes, trials = tables[True][()]
     assert trials == 100 and 0.3 < successes / trials < 0.7
+
+
+def test_a_wrong_context_is_dropped_and_grown_again_from_the_history():
+    """With one context slot taken by a useless variable, "motor up ⇒ light on" cannot become
+    reliable; context_refit_trials drops it and, replayed from the buffer, x takes the slot."""
+    contexts = {}
+    for refit in (0, 50):
+        model = _model(max_context_size=1, context_refit_trials=refit, replay_history=True)
+        dbn = model._create_dbn(MOTOR_UP, LIGHT_ON, 0)
+        dbn.context = ("light",)  # the light's value when the motor turns on: no help
+        drive(model, threshold_world(3000, seed=4))
+        assert not dbn.sufficiently_deterministic and dbn.recorded == 150
+        model.grow_contexts(3000)
+        contexts[refit] = (dbn.context, dbn.sufficiently_deterministic)
+    assert contexts[0] == (("light",), False)
+    assert contexts[50] == (("x",), True)
