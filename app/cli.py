@@ -31,6 +31,55 @@ def load_settings(db: str | None = None):
     return settings.with_db(db) if db else settings
 
 
+def add_set_argument(parser: argparse.ArgumentParser) -> None:
+    """``--set NAME=VALUE`` (repeatable): a ``qlap.params.Params`` field for this command."""
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a Params field, e.g. --set replay_history=true (repeatable)",
+    )
+
+
+def parse_overrides(overrides, base=None):
+    """``Params`` with the ``NAME=VALUE`` overrides applied (values in JSON; text fields may
+    be bare: ``plan_choice=state``); a bad name or value is a :class:`CommandError`."""
+    import json
+    from dataclasses import replace
+
+    from qlap.params import Params
+
+    params = Params() if base is None else base
+    values: dict = {}
+    for item in overrides:
+        name, sep, text = item.partition("=")
+        if not sep or not hasattr(params, name):
+            raise CommandError(f"unknown parameter {name!r} (--set NAME=VALUE)")
+        current = getattr(params, name)
+        try:
+            value = json.loads(text)
+        except ValueError:
+            if not isinstance(current, str):
+                raise CommandError(f"bad value for {name}: {text!r}") from None
+            value = text
+        if isinstance(current, bool) != isinstance(value, bool) or (
+            isinstance(current, (int, float)) and not isinstance(value, (int, float))
+        ):
+            raise CommandError(
+                f"bad value for {name}: {text!r} (a {type(current).__name__} like {current!r})"
+            )
+        try:
+            values[name] = type(current)(value)
+        except (ValueError, TypeError) as error:
+            raise CommandError(f"bad value for {name}: {text!r} ({error})") from None
+    try:
+        return replace(params, **values)
+    except ValueError as error:
+        raise CommandError(str(error)) from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="qlap", description="QLAP: watch a developing agent learn, live."

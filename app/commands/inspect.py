@@ -15,12 +15,11 @@ import json
 import math
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from app.cli import CommandError
+from app.cli import CommandError, add_set_argument, parse_overrides
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,14 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="replay a trace .npz from scripts/record_trace.py instead of the world",
     )
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override a Params field (repeatable)",
-    )
+    add_set_argument(parser)
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--top", type=int, default=40, help="DBNs listed per seed in text (40)")
 
@@ -286,22 +278,6 @@ def describe(
     }
 
 
-def _parse_overrides(overrides: Sequence[str]):
-    from qlap.params import Params
-
-    params = Params()
-    values: dict = {}
-    for item in overrides:
-        name, _, text = item.partition("=")
-        if not hasattr(params, name):
-            raise CommandError(f"unknown parameter {name!r}")
-        try:
-            values[name] = type(getattr(params, name))(json.loads(text))
-        except (ValueError, TypeError) as error:
-            raise CommandError(f"bad value for {name}: {text!r} ({error})") from None
-    return replace(params, **values)
-
-
 def _print_text(summary: dict, top: int) -> None:
     print(
         f"seed {summary['seed']}: {summary['steps']} steps, model {summary['model_seconds']} s, "
@@ -323,7 +299,7 @@ def _print_text(summary: dict, top: int) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.steps < 1:
         raise CommandError("--steps must be at least 1")
-    params = _parse_overrides(args.overrides)
+    params = parse_overrides(args.overrides)
     try:
         seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else [args.seed]
     except ValueError:

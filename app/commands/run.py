@@ -5,6 +5,7 @@ Prints a progress bar (steps/s, DBNs, closed actions) on stderr and a summary at
 
     qlap run --steps 150000 --seed 0 --evaluate-every 10000
     qlap run --steps 300000 --hidden bang,z_f --reveal-at 150000 --checkpoint-dir runs/t0
+    qlap run --steps 150000 --seed 3 --set replay_history=true --set plan_choice=state
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from app.cli import CommandError
+from app.cli import CommandError, add_set_argument, parse_overrides
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -28,6 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--evaluate-every", type=int, default=10_000,
                         help="steps between evaluations; 0 for none (10000)")
     parser.add_argument("--episodes", type=int, default=100, help="episodes per evaluation (100)")
+    add_set_argument(parser)
     parser.add_argument("--action-choice", choices=("random", "iac"), default="random")
     parser.add_argument("--checkpoint-dir", type=Path, default=None,
                         help="folder for checkpoints (none written without it)")
@@ -48,6 +50,7 @@ def _config(args: argparse.Namespace):
         seed=args.seed, steps=args.steps, hidden=hidden, reveal_at=args.reveal_at,
         action_choice=args.action_choice, evaluate_every=args.evaluate_every or None,
         evaluation_episodes=args.episodes, checkpoint_every=args.checkpoint_every or None,
+        params=parse_overrides(args.overrides),
     )
     try:
         config.validate()

@@ -184,3 +184,26 @@ def test_qlap_run_names_an_unknown_hidden_variable(capsys):
 
     assert main(["run", "--hidden", "bogus", "--steps", "10"]) == 2
     assert "unknown variable 'bogus'" in capsys.readouterr().err
+
+
+def test_qlap_run_set_overrides_a_parameter_and_names_bad_ones(tmp_path, capsys):
+    pytest.importorskip("pybullet")
+    from app.cli import main
+    from qlap.agent import Agent
+
+    code = main(["run", "--steps", "300", "--evaluate-every", "0", "--checkpoint-dir",
+                 str(tmp_path), "--checkpoint-every", "300", "--set", "plan_choice=state",
+                 "--set", "replay_history=true", "--set", "follow_through_steps=2", "--quiet"])
+    assert code == 0
+    params = Agent.load(tmp_path / "step-300").params
+    assert (params.plan_choice, params.replay_history, params.follow_through_steps) == (
+        "state", True, 2)
+    capsys.readouterr()
+    for item, message in (
+        ("plan_choice=greedy", "plan_choice must be one of 'success', 'state', not 'greedy'"),
+        ("no_such=1", "unknown parameter 'no_such'"),
+        ("replay_history=3", "bad value for replay_history: '3' (a bool like False)"),
+        ("soon_window=abc", "bad value for soon_window: 'abc'"),
+    ):
+        assert main(["run", "--steps", "10", "--set", item]) == 2
+        assert message in capsys.readouterr().err

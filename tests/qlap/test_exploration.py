@@ -67,8 +67,13 @@ def test_iac_prefers_the_action_whose_success_rises():
 
 
 def test_unknown_action_choice_is_a_named_error():
+    message = "action_choice must be one of 'random', 'iac', not 'greedy'"
+    with pytest.raises(ValueError, match=message):
+        Params(action_choice="greedy")
+    params = Params()
+    object.__setattr__(params, "action_choice", "greedy")  # past the dataclass's own check
     with pytest.raises(UnknownActionChoice, match="'random' or 'iac'"):
-        choose_action(_actions(), Params(action_choice="greedy"), np.random.default_rng(0))
+        choose_action(_actions(), params, np.random.default_rng(0))
 
 
 def test_counters_by_kind_in_total_and_per_interval():
