@@ -15,7 +15,7 @@ import signal
 import sys
 import time
 
-from app.cli import CommandError, load_settings
+from app.cli import CommandError, add_set_argument, load_settings, parse_overrides
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -28,6 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="steps between evaluations (10000)")
     parser.add_argument("--episodes", type=int, default=100, help="episodes per evaluation (100)")
     parser.add_argument("--seed", type=int, default=0, help="the study's seed (0)")
+    add_set_argument(parser)
     parser.add_argument("--checkpoint-every", type=int, default=10_000,
                         help="steps between agent checkpoints (10000)")
     parser.add_argument("--keep-checkpoints", type=int, default=1,
@@ -78,7 +79,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _open(args: argparse.Namespace, settings):
     from app import experiment, study
-    from qlap.params import Params
 
     try:
         if args.resume is not None:
@@ -87,7 +87,7 @@ def _open(args: argparse.Namespace, settings):
             agents=args.agents, steps=args.steps,
             conditions=tuple(c.strip() for c in args.conditions.split(",") if c.strip()),
             evaluate_every=args.evaluate_every, episodes=args.episodes, seed=args.seed,
-            checkpoint_every=args.checkpoint_every, params=Params())
+            checkpoint_every=args.checkpoint_every, params=parse_overrides(args.overrides))
         return experiment.open_study(settings.db_path, config, args.name)
     except (experiment.StudyError, study.StudyNotFound) as error:
         raise CommandError(str(error)) from None

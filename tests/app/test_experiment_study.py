@@ -217,3 +217,13 @@ def test_only_the_newest_checkpoints_are_kept(tmp_path):
     prune_checkpoints(tmp_path, 1)
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "runloop.json", "step-1500.json", "step-1500.npz"]
+
+
+def test_set_changes_the_study_config_and_a_bad_one_is_refused(tiny, capsys):
+    # the same name with other parameters is another config
+    assert main(["experiment", *TINY, "--db", str(tiny), "--name", "tiny", "--set",
+                 "replay_history=true"]) == 2
+    assert "exists with another config" in capsys.readouterr().err
+    assert main(["experiment", *TINY, "--db", str(tiny), "--name", "other", "--set",
+                 "plan_choice=greedy"]) == 2
+    assert "plan_choice must be one of 'success', 'state', not 'greedy'" in capsys.readouterr().err
