@@ -47,7 +47,6 @@ def parse_overrides(overrides, base=None):
     """``Params`` with the ``NAME=VALUE`` overrides applied (values in JSON; text fields may
     be bare: ``plan_choice=state``); a bad name or value is a :class:`CommandError`."""
     import json
-    from dataclasses import replace
 
     from qlap.params import Params
 
@@ -55,27 +54,14 @@ def parse_overrides(overrides, base=None):
     values: dict = {}
     for item in overrides:
         name, sep, text = item.partition("=")
-        if not sep or not hasattr(params, name):
-            raise CommandError(f"unknown parameter {name!r} (--set NAME=VALUE)")
-        current = getattr(params, name)
+        if not sep:
+            raise CommandError(f"--set takes NAME=VALUE, not {item!r}")
         try:
-            value = json.loads(text)
+            values[name] = json.loads(text)
         except ValueError:
-            if not isinstance(current, str):
-                raise CommandError(f"bad value for {name}: {text!r}") from None
-            value = text
-        if isinstance(current, bool) != isinstance(value, bool) or (
-            isinstance(current, (int, float)) and not isinstance(value, (int, float))
-        ):
-            raise CommandError(
-                f"bad value for {name}: {text!r} (a {type(current).__name__} like {current!r})"
-            )
-        try:
-            values[name] = type(current)(value)
-        except (ValueError, TypeError) as error:
-            raise CommandError(f"bad value for {name}: {text!r} ({error})") from None
+            values[name] = text  # bare text: right for a text field, refused for the others
     try:
-        return replace(params, **values)
+        return params.with_overrides(values)
     except ValueError as error:
         raise CommandError(str(error)) from None
 

@@ -28,6 +28,19 @@ class RunCreate(BaseModel):
         10_000, gt=0, description="steps between evaluations; null for none"
     )
     evaluation_episodes: int = Field(100, gt=0, le=10_000, description="episodes per evaluation")
+    params: dict[str, Any] = Field(
+        default_factory=dict,
+        description="QLAP parameters to change (qlap.params.Params fields), e.g. "
+        '{"replay_history": true, "plan_choice": "state"}',
+    )
+
+    @field_validator("params")
+    @classmethod
+    def _known_params(cls, params: dict[str, Any]) -> dict[str, Any]:
+        from qlap.params import Params
+
+        Params().with_overrides(params)  # ValueError naming the field: a 422
+        return params
 
     @field_validator("hidden")
     @classmethod

@@ -13,6 +13,7 @@ from app.api.models import Run, RunCreate, Variables
 from app.db import ACTIVE_STATUSES
 from app.manager import RunManager
 from app.runloop import RunConfig
+from qlap.params import Params
 from sim.variables import SENSOR_NAMES
 
 router = APIRouter(prefix="/api", tags=["runs"])
@@ -34,6 +35,7 @@ def run_config(body: RunCreate) -> RunConfig:
         seed=body.seed, steps=body.steps, hidden=tuple(body.hidden), reveal_at=body.reveal_at,
         action_choice=body.action_choice, evaluate_every=body.evaluate_every,
         evaluation_episodes=body.evaluation_episodes,
+        params=Params().with_overrides(body.params),
     )
 
 

@@ -116,6 +116,10 @@ def test_stop_and_delete_of_unknown_run_are_404(client):
     ({"action_choice": "greedy"}, "action_choice", "'random' or 'iac'"),
     ({"evaluate_every": 0}, "evaluate_every", "greater than 0"),
     ({"colour": "red"}, "colour", "Extra inputs are not permitted"),
+    ({"params": {"plan_choice": "greedy"}}, "params",
+     "plan_choice must be one of 'success', 'state', not 'greedy'"),
+    ({"params": {"no_such": 1}}, "params", "unknown parameter 'no_such'"),
+    ({"params": {"soon_window": "ten"}}, "params", "bad value for soon_window: 'ten'"),
 ])
 def test_bad_config_is_422_naming_the_field(client, config, field, words):
     response = client.post("/api/runs", json=config)
@@ -212,3 +216,12 @@ def test_metrics_fields_select_columns_and_unknown_ones_are_422(client, app_sett
     bad = client.get(f"/api/runs/{run_id}/metrics", params={"fields": "step,colour"})
     assert bad.status_code == 422
     assert bad.json()["detail"].startswith("fields: unknown column(s) colour of metrics")
+
+
+def test_params_reach_the_run_config():
+    from app.api.models import RunCreate
+    from app.api.runs import run_config
+
+    config = run_config(RunCreate(params={"replay_history": True, "plan_choice": "state"}))
+    assert (config.params.replay_history, config.params.plan_choice) == (True, "state")
+    assert run_config(RunCreate()).params == run_config(RunCreate(params={})).params

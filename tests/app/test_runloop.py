@@ -202,8 +202,9 @@ def test_qlap_run_set_overrides_a_parameter_and_names_bad_ones(tmp_path, capsys)
     for item, message in (
         ("plan_choice=greedy", "plan_choice must be one of 'success', 'state', not 'greedy'"),
         ("no_such=1", "unknown parameter 'no_such'"),
-        ("replay_history=3", "bad value for replay_history: '3' (a bool like False)"),
-        ("soon_window=abc", "bad value for soon_window: 'abc'"),
+        ("replay_history=3", "bad value for replay_history: 3 (a bool like False)"),
+        ("soon_window=abc", "bad value for soon_window: 'abc' (a int like 10)"),
+        ("soon_window=2.5", "bad value for soon_window: 2.5 (a int like 10)"),
     ):
         assert main(["run", "--steps", "10", "--set", item]) == 2
         assert message in capsys.readouterr().err

@@ -61,3 +61,21 @@ def test_dict_round_trip_through_json_and_unknown_keys():
     assert params.deadband("h_x") == 0.02 and params.deadband("h_y") == 0.01
     with pytest.raises(ValueError, match="unknown QLAP parameter"):
         Params.from_dict({"not_a_parameter": 1})
+
+
+def test_with_overrides_checks_names_types_and_choices():
+    params = Params().with_overrides(
+        {"replay_history": True, "min_pair_lift": 2, "plan_choice": "state"}
+    )
+    assert (params.replay_history, params.min_pair_lift, params.plan_choice) == (True, 2.0, "state")
+    assert isinstance(params.min_pair_lift, float)
+    for values, message in (
+        ({"nope": 1}, "unknown parameter 'nope'"),
+        ({"soon_window": 2.5}, "bad value for soon_window: 2.5 (a int like 10)"),
+        ({"soon_window": True}, "bad value for soon_window: True (a int like 10)"),
+        ({"replay_history": 1}, "bad value for replay_history: 1 (a bool like False)"),
+        ({"plan_choice": "greedy"}, "plan_choice must be one of 'success', 'state', not 'greedy'"),
+        ({"direction_deadbands": []}, "bad value for direction_deadbands"),
+    ):
+        with pytest.raises(ValueError, match=re.escape(message)):
+            Params().with_overrides(values)
