@@ -238,7 +238,14 @@ def test_choose_context_variable_on_a_handful_of_trials_needs_a_rise_in_brel_whe
 def test_estimate_backs_off_to_the_sub_context_with_enough_trials():
     dbn = DBN(0, MOTOR_UP, LIGHT_ON, 0, 2, 3, 1, 10, 0.75, 10)
     dbn.context = ("a", "b")
-    dbn._table = {(0, 0): [9, 10], (0, 1): [1, 4], (1, 0): [0, 12], (1, 1): [2, 3]}
+
+    def fill(cell, successes, trials):
+        for k in range(trials):
+            dbn.record(cell, np.array([0, 0]), np.zeros(1), k < successes)
+
+    for cell, (successes, trials) in {(0, 0): (9, 10), (0, 1): (1, 4), (1, 0): (0, 12),
+                                      (1, 1): (2, 3)}.items():
+        fill(cell, successes, trials)
     assert dbn.estimate((0, 0)) == pytest.approx(10 / 12)  # enough trials: its own rel
     # (0, 1): a = 0 has 14 trials (10 successes), b = 1 has 7 (too few): a's rel
     assert dbn.estimate((0, 1)) == pytest.approx(11 / 16)
@@ -251,6 +258,6 @@ def test_estimate_backs_off_to_the_sub_context_with_enough_trials():
     # (2, 0): b = 0 has 22 trials (9): b's rel
     assert dbn.estimate((2, 0)) == pytest.approx(10 / 24)
     # when both sub-contexts qualify, the lower rel: b = 1 now has 12 trials (6 successes)
-    dbn._table[(2, 1)] = [3, 5]
+    fill((2, 1), 3, 5)
     assert dbn.estimate((1, 1)) == pytest.approx(3 / 17)
     assert dbn.estimate((0, 1)) == pytest.approx(7 / 14)
