@@ -137,8 +137,11 @@ class QualitativeVariable:
         return interval_index(self.landmarks, x, self.tolerance)
 
     def indices(self, xs: np.ndarray) -> np.ndarray:
-        """:meth:`index` of many magnitude or motor readings at once."""
-        assert self.learns_landmarks, "vectorised indices are for magnitude and motor variables"
+        """:meth:`index` of many magnitude or motor readings (or nominal codes) at once."""
+        assert self.kind != DIRECTION, "a direction's values come from changes: direction_indices"
+        if self.kind == NOMINAL:
+            codes = np.array(self.codes, dtype=float)
+            return np.argmin(np.abs(np.asarray(xs, dtype=float)[:, None] - codes[None, :]), axis=1)
         return interval_indices(self.landmarks, xs, self.tolerance)
 
     def direction_index(self, change: float) -> int:
@@ -146,6 +149,12 @@ class QualitativeVariable:
         if abs(change) <= self.deadband:
             return DIRECTION_ZERO
         return DIRECTION_POSITIVE if change > 0 else DIRECTION_NEGATIVE
+
+    def direction_indices(self, changes: np.ndarray) -> np.ndarray:
+        """:meth:`direction_index` of many changes at once."""
+        changes = np.asarray(changes, dtype=float)
+        sign = np.where(changes > 0, DIRECTION_POSITIVE, DIRECTION_NEGATIVE)
+        return np.where(np.abs(changes) <= self.deadband, DIRECTION_ZERO, sign)
 
     def bounds(self, index: int) -> tuple[float, float]:
         """The bounds of value ``index`` (a nominal value is the point of its code)."""

@@ -16,13 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qlap.dbn import DBN
-from qlap.qualitative import (
-    DIRECTION,
-    DIRECTION_NEGATIVE,
-    DIRECTION_POSITIVE,
-    DIRECTION_ZERO,
-    NOMINAL,
-)
+from qlap.qualitative import DIRECTION
 
 
 @dataclass(frozen=True)
@@ -30,7 +24,6 @@ class Replay:
     """Every variable's value index at every step held in the history (one table a learning
     step, shared by the DBNs created in it)."""
 
-    first: int  # the step of row 0
     values: np.ndarray  # [row, column of Model.order] value index
     known: np.ndarray  # [row, column] whether the value was observed
     continuous: np.ndarray  # [row, Model.learnable] readings
@@ -39,7 +32,7 @@ class Replay:
     def of(cls, model) -> Replay:
         """The table of ``model``'s history under its current landmarks."""
         history = model.history
-        first, rows = history.chronological()
+        _, rows = history.chronological()
         aux = history.aux_rows()
         n = len(rows)
         readings: dict[str, np.ndarray] = {}
@@ -57,41 +50,34 @@ class Replay:
             if variable.kind == DIRECTION:
                 change = np.diff(x, prepend=np.nan)
                 ok = ~np.isnan(change)
-                index = np.where(
-                    np.abs(change) <= variable.deadband,
-                    DIRECTION_ZERO,
-                    np.where(change > 0, DIRECTION_POSITIVE, DIRECTION_NEGATIVE),
-                )
-            elif variable.kind == NOMINAL:
-                ok = ~np.isnan(x)
-                codes = np.array(variable.codes, dtype=float)
-                index = np.argmin(np.abs(np.nan_to_num(x)[:, None] - codes[None, :]), axis=1)
+                index = variable.direction_indices(np.nan_to_num(change))
             else:
                 ok = ~np.isnan(x)
-                index = (
-                    variable.indices(np.nan_to_num(x))
-                    if variable.landmarks
-                    else np.zeros(n, dtype=np.int64)
-                )
+                index = variable.indices(np.nan_to_num(x))
             values[:, column] = np.where(ok, index, 0)
             known[:, column] = ok
         continuous = np.stack(
             [readings.get(model.variables[name].source, missing) for name in model.learnable],
             axis=1,
         ) if model.learnable else np.zeros((n, 0))
-        return cls(first, values, known, continuous)
+        return cls(values, known, continuous)
+
+    def holds(self, model, event) -> np.ndarray | None:
+        """Per row, whether ``event``'s value held (None: the value no longer exists)."""
+        variable = model.variables.get(event.variable)
+        target = None if variable is None else variable.index_of(event.low, event.high)
+        if target is None:
+            return None
+        column = model.column[event.variable]
+        return (self.values[:, column] == target) & self.known[:, column]
 
     def onsets(self, model, event) -> np.ndarray:
         """Rows at which ``event`` happened (its value starts to hold after a known value)."""
-        variable = model.variables.get(event.variable)
-        if variable is None or len(self.values) < 2:
+        holds = self.holds(model, event)
+        if holds is None or len(holds) < 2:
             return np.zeros(0, dtype=np.int64)
-        target = variable.index_of(event.low, event.high)
-        if target is None:
-            return np.zeros(0, dtype=np.int64)
-        column = model.column[event.variable]
-        holds = (self.values[:, column] == target) & self.known[:, column]
-        before = np.concatenate([[True], holds[:-1] | ~self.known[:-1, column]])
+        known = self.known[:, model.column[event.variable]]
+        before = np.concatenate([[True], holds[:-1] | ~known[:-1]])
         return np.flatnonzero(holds & ~before)
 
     def seed(self, model, dbn: DBN) -> int:
@@ -103,11 +89,7 @@ class Replay:
         if len(starts) == 0:
             return 0
         n = len(self.values)
-        column = model.column[dbn.antecedent.variable]
-        target = model.variables[dbn.antecedent.variable].index_of(
-            dbn.antecedent.low, dbn.antecedent.high
-        )
-        holds = (self.values[:, column] == target) & self.known[:, column]
+        holds = self.holds(model, dbn.antecedent)
         ends = np.flatnonzero(holds[:-1] & ~holds[1:])  # last row of each run of holds
         cause_end_counts = p.count_cause_end_effects or dbn.antecedent.variable in model.motors
         recorded = 0

@@ -95,6 +95,16 @@ def test_direction_dead_band_and_per_variable_override():
     ]
     assert hy.direction_index(0.4) == DIRECTION_ZERO
     assert hy.direction_index(0.6) == DIRECTION_POSITIVE
+    changes = [-0.02, -0.01, 0.0, 0.01, 0.02]
+    assert hx.direction_indices(changes).tolist() == [hx.direction_index(d) for d in changes]
+
+
+def test_vectorised_indices_of_a_nominal_variable_are_its_nearest_codes():
+    [bang] = qualitative_variables(
+        VariableSpec("bang", "nominal", 0, 1, (0.0, 1.0)), Params()
+    )
+    readings = [0.0, 1.0, 0.2, 0.9]
+    assert bang.indices(readings).tolist() == [0, 1, 0, 1] == [bang.index(x) for x in readings]
 
 
 def test_motor_set_exactly_to_a_landmark_sits_there():
