@@ -85,6 +85,7 @@ class RunManager:
         self._workers: dict[int, Worker] = {}
         self._lock = threading.RLock()
         self._closing = threading.Event()
+        self._closed = False  # the log is closed (under the lock): background threads stop
         self._reaper = threading.Thread(target=self._reap_forever, name="qlap-reaper",
                                         daemon=True)
         self._reaper.start()
@@ -186,13 +187,18 @@ class RunManager:
         for worker in workers:
             self._join(worker, max(0.0, deadline - time.monotonic()))
         self._reaper.join(2.0)
-        self.log.close()
+        # under the lock: a stop thread still reaping (``_join``) must not query a closing log
+        with self._lock:
+            self._closed = True
+            self.log.close()
 
     # --- reaping -----------------------------------------------------------------------
 
     def reap(self) -> list[int]:
         """Forget workers that exited; mark ``failed`` those that died without saying why."""
         with self._lock:
+            if self._closed:
+                return []
             gone = [w for w in self._workers.values() if not w.process.is_alive()]
             for worker in gone:
                 del self._workers[worker.run_id]

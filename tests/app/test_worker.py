@@ -170,6 +170,26 @@ def test_shutdown_stops_every_worker(app_settings, wait_for):
     assert [run_row(app_settings.db_path, i)["status"] for i in ids] == ["stopped", "stopped"]
 
 
+def test_a_stop_thread_reaping_after_shutdown_leaves_the_closed_log_alone(app_settings):
+    """A stop request's background thread may reap after the app shut down; it must not query
+    the closed log (it did, and sqlite crashed the process now and then)."""
+    from threading import Event as ThreadEvent
+
+    from app.manager import Worker
+
+    class Exited:
+        exitcode = 1
+
+        def is_alive(self):
+            return False
+
+    manager = RunManager(app_settings)
+    manager.shutdown()
+    manager._workers[7] = Worker(7, Exited(), ThreadEvent())
+    assert manager.reap() == []
+    assert list(manager._workers) == [7]
+
+
 class _SlowStructureAgent:
     """An agent stand-in whose structure takes 20 ms, as a large agent's does."""
 
