@@ -132,6 +132,37 @@ def test_dbns_that_never_become_plans_are_deleted_after_the_deadline():
         assert dbn.id in agent.plans or agent.t - dbn.created_at < 3000
 
 
+def _stale_pairs_created_again(**variant):
+    """(pairs deleted as stale, of them created again) in the line world, deadline 3 000."""
+    agent = Agent(Line.variables, replace(FAST, dbn_plan_deadline=3000, **variant), seed=1)
+    stale, again = set(), set()
+    model = agent.model
+    remove, create = model.remove_dbn, model._create_dbn
+
+    def removed(dbn_id, retire=False):
+        dbn = model.dbns.get(dbn_id)
+        if dbn is not None and dbn_id not in agent.plans and agent.t - dbn.created_at >= 3000:
+            stale.add((dbn.antecedent, dbn.consequent))
+        remove(dbn_id, retire)
+
+    def created(antecedent, consequent, t):
+        if (antecedent, consequent) in stale:
+            again.add((antecedent, consequent))
+        return create(antecedent, consequent, t)
+
+    model.remove_dbn, model._create_dbn = removed, created
+    live(agent, Line(), 12_000)
+    return stale, again
+
+
+def test_a_dbn_deleted_as_stale_is_not_created_again():
+    stale, again = _stale_pairs_created_again()
+    assert len(stale) > 0 and again == set()
+    # before retirement (QLAP.md §7 read literally) the deleted pairs came straight back
+    stale, again = _stale_pairs_created_again(retire_deleted_pairs=False)
+    assert len(stale) > 0 and len(again) > 0
+
+
 def test_snapshot_counts_are_json_ready_and_per_interval(grown):
     import json
 
@@ -428,3 +459,65 @@ def test_plans_start_only_inside_their_initiation_set():
     assert len(gated) > 100 and min(gated) >= 0.4
     up = agent.action("qa(x', (0, +∞))")
     assert up is not None and up.status(agent.params) == CLOSED
+
+
+class Bell:
+    """A motor ``w`` sets a switch ``s`` (on while ``w > 0``); a bell ``ring``s on the step after
+    motor ``u`` turns positive, but only while the switch is on: ringing it from a state with the
+    switch off takes setting up the context (``s``) first."""
+
+    variables = (
+        VariableSpec("u", "motor", -1.0, 1.0),
+        VariableSpec("w", "motor", -1.0, 1.0),
+        VariableSpec("s", "nominal", 0.0, 1.0, (0.0, 1.0)),
+        VariableSpec("ring", "nominal", 0.0, 1.0, (0.0, 1.0)),
+    )
+
+    def reset(self, seed=None):
+        self.u = self.w = self.s = self.ring = 0.0
+        return self._read()
+
+    def step(self, motors):
+        u, w = float(motors["u"]), float(motors["w"])
+        self.ring = float(self.s > 0 and u > 0 and self.u <= 0)
+        self.u, self.w, self.s = u, w, float(w > 0)
+        return self._read()
+
+    def reveal(self, names):
+        pass
+
+    def _read(self):
+        return {"u": self.u, "w": self.w, "s": self.s, "ring": self.ring}
+
+
+def _bell(**variant):
+    agent = Agent(Bell.variables, replace(FAST, **variant), seed=5)
+    live(agent, Bell(), 20000)
+    return agent
+
+
+def test_context_lookahead_starts_q_at_the_value_of_setting_up_the_context_first():
+    gated = dict(plan_initiation_reliability=0.4, plan_choice="state")
+    agent = _bell(**gated, context_lookahead=True)
+    action = agent.action("qa(ring, 1)")
+    assert action.status(agent.params) == CLOSED and action.success_rate > 0.9
+    [plan_id] = action.plans
+    plan, dbn = agent.plans[plan_id], agent.model.dbns[plan_id]
+    assert plan.antecedent == Event("u", 0.0, math.inf) and dbn.context == ("w", "s")
+    # from w at rest with the switch off, turning the switch on first is worth
+    # 10 · 0.95^10 · rel(w at rest, switch on) · success(qa(s, 1)), as is starting w
+    off = (1, 0)
+    switch_on = agent.actions[Event("s", 1.0, 1.0)]
+    setups = agent._setup_values(dbn, off)()
+    assert setups[switch_on.goal] == pytest.approx(
+        10 * 0.95**10 * dbn.estimate((1, 1)) * switch_on.success_rate)
+    assert setups[Event("w", 0.0, math.inf)] == pytest.approx(10 * 0.95**10 * dbn.estimate((2, 0)))
+    assert Event("s", 0.0, 0.0) not in setups  # the switch is already off
+    # the plan learned from there: started with the switch off, it rings 9 times in 10,
+    # against 7 in 10 without the look ahead
+    won, tried = plan.record_by_state[off]
+    assert tried > 300 and won / tried > 0.9
+    alone = _bell(**gated)
+    [alone_id] = alone.action("qa(ring, 1)").plans
+    won, tried = alone.plans[alone_id].record_by_state[off]
+    assert tried > 100 and won / tried < 0.8

@@ -210,3 +210,25 @@ def test_moving_is_whether_some_direction_of_change_is_not_zero():
     assert model.moving()
     model.sense(3, {"x": 2.0, "bang": 0.0})
     assert not model.moving()
+
+
+def test_a_retired_pair_is_not_created_again_until_a_landmark_splits_its_event():
+    from qlap.landmarks import LandmarkChange
+
+    model = Model(SPECS, Params())
+    run(model, pushing_world(6000, seed=1), period=2000)
+    pair = (Event("u", 0.0, math.inf), Event("x'", 0.0, math.inf))
+    up = model.dbns[model._by_pair[pair]]
+    model.remove_dbn(up.id, retire=True)
+    assert model.retired == {pair}
+    copy = _round_trip(model)
+    assert copy.retired == {pair}
+    for m in (model, copy):
+        m.learn_dbns(6000)
+        assert pair not in m._by_pair  # the statistics still pass §3's rules: retired
+    # a landmark at 0.4 on u splits u→(0, +∞): the new events may pair again
+    model._add_landmark("u", 0.4, 6000, LandmarkChange())
+    model.learn_dbns(6000)
+    assert model.retired == set()
+    model.remove_dbn(model._by_pair[(Event("u", -math.inf, 0.0), Event("x'", -math.inf, 0.0))])
+    assert model.retired == set()  # a plain deletion retires nothing

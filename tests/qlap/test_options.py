@@ -98,3 +98,18 @@ def test_plan_record_by_starting_state_and_never_reliable():
     assert Plan.from_dict(plan.to_dict()).record_by_state == plan.record_by_state
     plan.reset(("y",))
     assert plan.record_by_state == {}
+
+
+def test_q_start_takes_setup_values_for_context_subactions_on_first_visit_only():
+    plan = Plan(dbn_id=1, goal=Event("y", 1.0, 1.0), antecedent=Event("u", 0.0, math.inf),
+                context=("s",))
+    setup_on = Event("s", 1.0, 1.0)
+    calls = []
+
+    def setup():
+        calls.append(1)
+        return {setup_on: 5.6}
+
+    assert plan.values((0,), 0.2, setup) == {Event("u", 0.0, math.inf): 2.0, setup_on: 5.6}
+    assert plan.values((0,), 0.9, setup) == {Event("u", 0.0, math.inf): 2.0, setup_on: 5.6}
+    assert calls == [1]
