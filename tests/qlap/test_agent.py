@@ -445,18 +445,26 @@ def _plan_starts(params, steps=20000, seed=5):
         call(goal, t, deadline, kind)
         frame = agent.stack[-1]
         seen.append(agent.model.dbns[frame.plan_id].estimate(frame.start_state))
+        antecedent = agent.plans[frame.plan_id].antecedent
+        if not agent.actions[antecedent].motor:
+            holding.append(agent._holds(antecedent))
 
+    holding = []
     agent._call = watched
     live(agent, Line(), steps)
+    agent.holding_starts = holding
     return agent, seen
 
 
 def test_plans_start_only_inside_their_initiation_set():
-    _, free = _plan_starts(FAST)
+    free_agent, free = _plan_starts(FAST)
     assert len(free) > 100 and min(free) < 0.4  # QLAP.md §6: plans start anywhere
+    assert sum(free_agent.holding_starts) > 10
     params = replace(FAST, plan_initiation_reliability=0.4, plan_choice="state")
     agent, gated = _plan_starts(params)
     assert len(gated) > 100 and min(gated) >= 0.4
+    # nor while a non-motor antecedent already holds (its event cannot happen then)
+    assert len(agent.holding_starts) > 20 and not any(agent.holding_starts)
     up = agent.action("qa(x', (0, +∞))")
     assert up is not None and up.status(agent.params) == CLOSED
 
@@ -518,6 +526,7 @@ def test_context_lookahead_starts_q_at_the_value_of_setting_up_the_context_first
     won, tried = plan.record_by_state[off]
     assert tried > 300 and won / tried > 0.9
     alone = _bell(**gated)
-    [alone_id] = alone.action("qa(ring, 1)").plans
+    [alone_id] = [p for p in alone.action("qa(ring, 1)").plans
+                  if alone.plans[p].antecedent == plan.antecedent]
     won, tried = alone.plans[alone_id].record_by_state[off]
     assert tried > 100 and won / tried < 0.8
