@@ -163,6 +163,14 @@ def test_a_dbn_deleted_as_stale_is_not_created_again():
     assert len(stale) > 0 and len(again) > 0
 
 
+def test_retired_pairs_survive_a_checkpoint(tmp_path):
+    agent = Agent(Line.variables, replace(FAST, dbn_plan_deadline=3000), seed=1)
+    live(agent, Line(), 12_000)
+    assert len(agent.model.retired) > 1  # several, with infinite bounds: saved in order
+    agent.save(tmp_path / "a")
+    assert Agent.load(tmp_path / "a").model.retired == agent.model.retired
+
+
 def test_snapshot_counts_are_json_ready_and_per_interval(grown):
     import json
 

@@ -217,18 +217,19 @@ def test_a_retired_pair_is_not_created_again_until_a_landmark_splits_its_event()
 
     model = Model(SPECS, Params())
     run(model, pushing_world(6000, seed=1), period=2000)
-    pair = (Event("u", 0.0, math.inf), Event("x'", 0.0, math.inf))
-    up = model.dbns[model._by_pair[pair]]
-    model.remove_dbn(up.id, retire=True)
-    assert model.retired == {pair}
+    up = (Event("u", 0.0, math.inf), Event("x'", 0.0, math.inf))
+    down = (Event("u", -math.inf, 0.0), Event("x'", -math.inf, 0.0))
+    for pair in (up, down):
+        model.remove_dbn(model._by_pair[pair], retire=True)
+    assert model.retired == {up, down}
     copy = _round_trip(model)
-    assert copy.retired == {pair}
+    assert copy.retired == {up, down}
     for m in (model, copy):
         m.learn_dbns(6000)
-        assert pair not in m._by_pair  # the statistics still pass §3's rules: retired
-    # a landmark at 0.4 on u splits u→(0, +∞): the new events may pair again
+        assert up not in m._by_pair and down not in m._by_pair  # they pass §3: retired
+    # a landmark at 0.4 on u splits u→(0, +∞): its new events may pair again
     model._add_landmark("u", 0.4, 6000, LandmarkChange())
     model.learn_dbns(6000)
-    assert model.retired == set()
-    model.remove_dbn(model._by_pair[(Event("u", -math.inf, 0.0), Event("x'", -math.inf, 0.0))])
-    assert model.retired == set()  # a plain deletion retires nothing
+    assert model.retired == {down}
+    model.remove_dbn(min(model.dbns))
+    assert model.retired == {down}  # a plain deletion retires nothing
