@@ -5,8 +5,10 @@ and where the time goes: the world's step, the agent's ordinary steps, and its l
 (every ``learning_period``).  One process, one core.
 
     python benchmarks/bench_loop.py --steps 150000 --seed 0 [--json] [--profile 20000]
+        [--set NAME=VALUE ...]
 
-``--profile N`` instead runs N steps under cProfile and prints the 25 most expensive functions.
+``--profile N`` instead runs N steps under cProfile and prints the 25 most expensive functions;
+``--set`` overrides ``Params`` fields as ``qlap run --set`` does (a named variant's cost).
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ import pstats
 import resource
 import time
 from pathlib import Path
+
+from app.cli import CommandError, add_set_argument, parse_overrides
 
 
 def resident_megabytes() -> float:
@@ -33,14 +37,16 @@ def peak_megabytes() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def measure(steps: int, seed: int, checkpoints: tuple[int, ...] = (50_000,)) -> dict:
+def measure(
+    steps: int, seed: int, checkpoints: tuple[int, ...] = (50_000,), params=None
+) -> dict:
     """Run ``steps`` steps of world + agent; timings, memory and the agent's final counts."""
     from qlap.agent import Agent
     from sim import World
 
     world = World(seed=seed)
     reading = world.reset(seed=seed)
-    agent = Agent(world.variables, seed=seed)
+    agent = Agent(world.variables, params, seed=seed)
     period = agent.params.learning_period
     world_s = agent_s = learning_s = 0.0
     memory: dict[str, float] = {}
@@ -78,11 +84,11 @@ def measure(steps: int, seed: int, checkpoints: tuple[int, ...] = (50_000,)) -> 
     }
 
 
-def profile(steps: int, seed: int, top: int = 25) -> None:
+def profile(steps: int, seed: int, top: int = 25, params=None) -> None:
     """``steps`` steps under cProfile; print the most expensive functions by own time."""
     profiler = cProfile.Profile()
     profiler.enable()
-    measure(steps, seed, checkpoints=())
+    measure(steps, seed, checkpoints=(), params=params)
     profiler.disable()
     pstats.Stats(profiler).sort_stats("tottime").print_stats(top)
 
@@ -93,11 +99,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--profile", type=int, default=0, metavar="N")
+    add_set_argument(parser)
     args = parser.parse_args(argv)
+    try:
+        params = parse_overrides(args.overrides)
+    except CommandError as error:
+        parser.error(str(error))
     if args.profile:
-        profile(args.profile, args.seed)
+        profile(args.profile, args.seed, params=params)
         return 0
-    result = measure(args.steps, args.seed)
+    result = measure(args.steps, args.seed, params=params)
+    result["overrides"] = args.overrides
     if args.json:
         print(json.dumps(result))
     else:
