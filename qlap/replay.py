@@ -92,24 +92,24 @@ class Replay:
         holds = self.holds(model, dbn.antecedent)
         ends = np.flatnonzero(holds[:-1] & ~holds[1:])  # last row of each run of holds
         cause_end_counts = p.count_cause_end_effects or dbn.antecedent.variable in model.motors
-        recorded = 0
-        for s in starts:
-            k = np.searchsorted(ends, s)
-            end = int(ends[k]) if k < len(ends) else None  # None: still holding at the end
-            cap = s + p.max_wait
-            if end is None:
-                deadline = cap
-            else:
-                deadline = min(cap, end + p.soon_window)
-            j = np.searchsorted(effects, s, side="right")
-            success = False
-            while j < len(effects) and effects[j] <= deadline:
-                if cause_end_counts or end is None or effects[j] != end + 1:
-                    success = True
-                    break
-                j += 1
-            if not success and deadline > n - 1:
-                continue  # not resolved by now: it would still be open
-            dbn.record((), self.values[s].copy(), self.continuous[s].copy(), success)
-            recorded += 1
+        # each start's run of holds ends at the first end at or after it (none: still holding)
+        k = np.searchsorted(ends, starts)
+        has_end = k < len(ends)
+        end = ends[np.minimum(k, len(ends) - 1)] if len(ends) else np.zeros_like(starts)
+        cap = starts + p.max_wait
+        deadline = np.where(has_end, np.minimum(cap, end + p.soon_window), cap)
+        # the first effect after the start; the cause's own ending (end + 1) does not count
+        # unless asked, and effects are onsets, so at most that one is skipped
+        beyond = n + p.max_wait + 1
+        padded = np.concatenate([effects, [beyond, beyond]])
+        j = np.searchsorted(effects, starts, side="right")
+        first = padded[j]
+        if not cause_end_counts:
+            skip = has_end & (first == end + 1)
+            first = np.where(skip, padded[j + 1], first)
+        success = first <= deadline
+        resolved = success | (deadline <= n - 1)  # the others would still be open
+        rows = starts[resolved]
+        dbn.record_many((), self.values[rows], self.continuous[rows], success[resolved])
+        recorded = len(rows)
         return recorded

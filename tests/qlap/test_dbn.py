@@ -261,3 +261,19 @@ def test_estimate_backs_off_to_the_sub_context_with_enough_trials():
     fill((2, 1), 3, 5)
     assert dbn.estimate((1, 1)) == pytest.approx(3 / 17)
     assert dbn.estimate((0, 1)) == pytest.approx(7 / 14)
+
+
+def test_record_many_is_recording_the_trials_one_at_a_time():
+    rng = np.random.default_rng(3)
+    values = rng.integers(0, 3, size=(37, 2))
+    continuous = rng.normal(size=(37, 1)).astype(np.float32)
+    successes = rng.random(37) < 0.4
+    one, many = (DBN(0, MOTOR_UP, LIGHT_ON, 0, 2, 3, 1, 10, 0.75, 10) for _ in range(2))
+    for v, c, s in zip(values, continuous, successes, strict=True):
+        one.record((), v, c, bool(s))
+    many.record_many((), values, continuous, successes)
+    assert many.table() == one.table() == {(): (int(successes.sum()), 37)}
+    assert many.recorded == one.recorded == 37
+    assert np.array_equal(many.candidate_counts(), one.candidate_counts())
+    (v1, l1), (v2, l2) = one.filled_samples(), many.filled_samples()
+    assert np.array_equal(l1, l2) and len(l1) == 10 and np.array_equal(v1, v2)
