@@ -538,3 +538,85 @@ def test_context_lookahead_starts_q_at_the_value_of_setting_up_the_context_first
                   if alone.plans[p].antecedent == plan.antecedent]
     won, tried = alone.plans[alone_id].record_by_state[off]
     assert tried > 100 and won / tried < 0.8
+
+
+class Gong:
+    """A motor moves a point along [0, 6]; a gong sounds on the step after the point passes 2
+    going up (never coming down), and the point is then put back at 5 (as a block is replaced).
+    So "x enters (2, 4)" is followed by the gong from below only, and from where the point is
+    put back a plan through that event must first take it below 2."""
+
+    variables = (
+        VariableSpec("u", "motor", -1.0, 1.0),
+        VariableSpec("x", "continuous", 0.0, 6.0),
+        VariableSpec("gong", "nominal", 0.0, 1.0, (0.0, 1.0)),
+    )
+
+    def reset(self, seed=None):
+        self.x, self.u, self.gong, self.passed = 5.0, 0.0, 0.0, False
+        return self._read()
+
+    def step(self, motors):
+        self.u = float(motors["u"])
+        if self.gong:
+            self.x = 5.0
+        before = self.x
+        self.x = min(6.0, max(0.0, self.x + 0.3 * self.u))
+        self.gong, self.passed = float(self.passed), before <= 2.0 < self.x
+        return self._read()
+
+    def reveal(self, names):
+        pass
+
+    def _read(self):
+        return {"u": self.u, "x": self.x, "gong": self.gong}
+
+
+U_MINUS = Event("u", -math.inf, 0.0)
+X_BELOW = Event("x", -math.inf, 2.0)
+X_MIDDLE = Event("x", 2.0, 4.0)
+GONG = Event("gong", 1.0, 1.0)
+
+
+def _gong(steps=30000, seed=7, **variant):
+    """The Gong world with landmarks 2 and 4 on x and, handed to the agent, the plans that move
+    the point (``qa(x', ±)``, ``qa(x, (−∞, 2))``, ``qa(x, (2, 4))``) and ``qa(gong, 1)``
+    through ``x→(2, 4)``; the agent then lives ``steps`` steps."""
+    agent = Agent(Gong.variables, replace(FAST, context_lookahead=True, **variant), seed=seed)
+    agent.model.add_landmark("x", 2.0, t=0)
+    agent.model.add_landmark("x", 4.0, t=0)
+    for layer in (((U_PLUS, X_UP), (U_MINUS, X_DOWN)), ((X_DOWN, X_BELOW), (X_UP, X_MIDDLE))):
+        for antecedent, consequent in layer:
+            _deterministic_dbn(agent, antecedent, consequent, 19, 20)
+        agent._make_plans(0)
+        for _, consequent in layer:
+            for _ in range(10):
+                agent.actions[consequent].record(True, agent.params)
+    gong = _deterministic_dbn(agent, X_MIDDLE, GONG, 18, 20)
+    agent._make_plans(0)
+    assert gong.id in agent.plans
+    live(agent, Gong(), steps)
+    return agent, gong.id
+
+
+def test_approach_side_reads_the_antecedents_direction_as_the_side_it_will_come_from():
+    agent, plan_id = _gong(approach_side=True)
+    plan, dbn = agent.plans[plan_id], agent.model.dbns[plan_id]
+    # the DBN learned its side: pushed up into (2, 4) the gong follows, pushed up while still
+    # coming down (from above) it hardly does
+    assert dbn.context == ("u", "x'")
+    assert dbn.rel((2, 0)) < 0.1 and dbn.rel((2, 2)) > 0.95
+    # put back at 5 and at rest (x' = 0), the option reads x' as "−": x can only come down
+    world = Gong()
+    reading = world.reset()
+    agent.step(reading)
+    agent.step(world.step({"u": 0.0}))
+    assert agent.model.value("x'") == 1 and agent.model.value("x") == 4
+    assert agent._plan_state(dbn)[1] == 0
+    # so taking x below 2 first joins the subactions, and the plan learned to do that
+    assert X_BELOW in agent._subactions(plan)
+    assert plan.successes / plan.attempts > 0.6
+    alone, alone_id = _gong()
+    alone_plan = alone.plans[alone_id]
+    assert X_BELOW not in alone._subactions(alone_plan)
+    assert alone_plan.successes / alone_plan.attempts < 0.45
