@@ -16,6 +16,17 @@ from dataclasses import dataclass
 NEVER = -(10**18)
 
 
+def sided(event: int, from_above: bool) -> int:
+    """The id under which ``event`` is counted when its variable entered the value from below
+    (``from_above`` False) or from above: negative, so it never clashes with an event id."""
+    return -(2 * event + 1 + int(from_above))
+
+
+def unsided(event: int) -> int:
+    """The event a (possibly sided) id stands for."""
+    return event if event >= 0 else (-event - 1) // 2
+
+
 @dataclass(frozen=True)
 class PairCandidate:
     """A pair ``E1 ⇒ E2`` with its counts and probabilities (§3 rules 1–2)."""
@@ -47,8 +58,12 @@ class PairStatistics:
     (when it appeared or its statistics last restarted) from which ``P(soon E)`` is counted.
     """
 
-    def __init__(self, window: int, variable_of: Callable[[int], str]) -> None:
+    def __init__(
+        self, window: int, variable_of: Callable[[int], str], sided_events: bool = False
+    ) -> None:
         self.window = window
+        self.sided_events = sided_events
+        """Whether :meth:`update` gets sided followers; restarts then cover them as well."""
         self.variable_of = variable_of
         self.occurrences: dict[int, int] = {}
         self.soon_steps: dict[int, int] = {}
@@ -68,11 +83,15 @@ class PairStatistics:
         """Count ``name``'s events from step ``t`` on (a new or revealed variable)."""
         self.start[name] = t
 
-    def update(self, t: int, events: Iterable[int]) -> None:
-        """Account for the events that happened at step ``t`` (steps must increase)."""
+    def update(self, t: int, events: Iterable[int], followers: Iterable[int] = ()) -> None:
+        """Account for the events that happened at step ``t`` (steps must increase).
+
+        ``followers``: events counted only as consequents (``n(soon E)`` and
+        ``n(E1 ∧ soon E)``), never as antecedents: the sided events of
+        :attr:`Params.sided_pairs`."""
         self.now = t
         events = list(events)
-        for event in events:
+        for event in (*events, *followers):
             self._count_soon(t, event)
             for occurrence in self.pending:
                 if occurrence.time < t and occurrence.variable != self.variable_of(event):
@@ -168,6 +187,9 @@ class PairStatistics:
         landmark split at ``t``: it never happens again) and count the events in ``new`` (the
         parts of that interval) from ``t + 1`` on; the other events of the variable keep their
         statistics (:attr:`Params.landmark_restarts` = "interval")."""
+        if self.sided_events:
+            gone = gone | {sided(e, above) for e in gone for above in (False, True)}
+            new = new | {sided(e, above) for e in new for above in (False, True)}
         both = gone | new
         self.pairs = {
             pair: n for pair, n in self.pairs.items() if pair[0] not in both and pair[1] not in both
@@ -195,6 +217,7 @@ class PairStatistics:
         """JSON-ready state (keys flattened to lists)."""
         return {
             "window": self.window,
+            "sided_events": self.sided_events,
             "now": self.now,
             "occurrences": sorted(self.occurrences.items()),
             "soon_steps": sorted(self.soon_steps.items()),
@@ -210,7 +233,7 @@ class PairStatistics:
     @classmethod
     def from_state(cls, data: dict, variable_of: Callable[[int], str]) -> PairStatistics:
         """Rebuild from :meth:`to_state`."""
-        stats = cls(int(data["window"]), variable_of)
+        stats = cls(int(data["window"]), variable_of, bool(data.get("sided_events", False)))
         stats.now = int(data["now"])
         stats.occurrences = {int(e): int(n) for e, n in data["occurrences"]}
         stats.soon_steps = {int(e): int(n) for e, n in data["soon_steps"]}

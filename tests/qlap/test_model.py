@@ -233,3 +233,22 @@ def test_a_retired_pair_is_not_created_again_until_a_landmark_splits_its_event()
     assert model.retired == {down}
     model.remove_dbn(min(model.dbns))
     assert model.retired == {down}  # a plain deletion retires nothing
+
+
+def test_sided_pairs_find_the_entry_only_one_side_makes():
+    # x enters (2, 4) from below or above about equally often; u turning positive precedes an
+    # entry (from below) soon a little more often than chance: lift 1.12 over both sides, 2.46
+    # over the entries from below
+    entry = (Event("u", 0.0, math.inf), Event("x", 2.0, 4.0))
+    found = {}
+    for sided in (False, True):
+        model = Model(SPECS, Params(sided_pairs=sided))
+        model.add_landmark("x", 2.0, t=0)
+        model.add_landmark("x", 4.0, t=0)
+        run(model, pushing_world(6000, seed=1), period=10**9)
+        found[sided] = {(d.antecedent, d.consequent) for d in model.learn_dbns(6000)}
+        if sided:
+            copy = _round_trip(model)
+            assert copy.pairs.to_state() == model.pairs.to_state()
+    assert entry not in found[False]
+    assert found[True] - found[False] == {entry}
