@@ -12,6 +12,7 @@ once the agent practises its own actions.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import combinations
 
 import numpy as np
 
@@ -79,6 +80,46 @@ class Replay:
         known = self.known[:, model.column[event.variable]]
         before = np.concatenate([[True], holds[:-1] | ~known[:-1]])
         return np.flatnonzero(holds & ~before)
+
+    def spontaneous_rate(
+        self, model, dbn: DBN, value: tuple[int, ...], window: int, min_rows: int = 1
+    ) -> tuple[float, int]:
+        """``P(soon E2 | context = value, no E1 within window steps either side)`` over the
+        history, and the number of such rows: how often ``dbn``'s consequent follows within
+        ``window`` steps in that context value with no occurrence of its antecedent near
+        enough to cause it (``Params.min_plan_lift``).  Where the value has fewer than
+        ``min_rows`` such rows, the largest sub-contexts (context variables dropped) that have
+        that many stand in, the highest rate among them (as :meth:`DBN.estimate` backs off);
+        ``(0.0, 0)`` if none has."""
+        n = len(self.values)
+        t = np.arange(n)
+        last = np.minimum(t + window, n - 1) + 1
+        causes = np.zeros(n + 1, dtype=np.int64)
+        causes[1:][self.onsets(model, dbn.antecedent)] = 1
+        causes = np.cumsum(causes)
+        effects = np.zeros(n + 1, dtype=np.int64)
+        effects[1:][self.onsets(model, dbn.consequent)] = 1
+        effects = np.cumsum(effects)
+        free = causes[last] == causes[np.maximum(t - window, 0)]  # no E1 in [t - k, t + k]
+        soon = effects[last] > effects[t + 1]  # E2 in (t, t + k]
+        matches = []
+        for name, index in zip(dbn.context, value, strict=True):
+            column = model.column.get(name)
+            if column is None:
+                return 0.0, 0
+            matches.append((self.values[:, column] == index) & self.known[:, column])
+        for kept in range(len(matches), -1, -1):
+            found = []
+            for keep in combinations(range(len(matches)), kept):
+                rows = free.copy()
+                for i in keep:
+                    rows &= matches[i]
+                steps = int(rows.sum())
+                if steps >= min_rows:
+                    found.append((float(soon[rows].mean()), steps))
+            if found:
+                return max(found)
+        return 0.0, 0
 
     def seed(self, model, dbn: DBN) -> int:
         """Record in ``dbn`` the trials its antecedent's occurrences in the history resolved

@@ -620,3 +620,29 @@ def test_approach_side_reads_the_antecedents_direction_as_the_side_it_will_come_
     alone_plan = alone.plans[alone_id]
     assert X_BELOW not in alone._subactions(alone_plan)
     assert alone_plan.successes / alone_plan.attempts < 0.45
+
+
+def test_min_plan_lift_keeps_a_context_that_brings_the_effect_anyway_from_making_a_plan():
+    from tests.qlap.test_replay import BANG, CHUTE_SPECS, LAMP, U_UP, chute, with_context
+
+    made = {}
+    for lift in (0.0, 1.5):
+        agent = Agent(CHUTE_SPECS, replace(FAST, min_plan_lift=lift), seed=0)
+        chute(50, agent.model)
+        model = agent.model
+        values = np.zeros(len(model.order), dtype=np.int64)
+        continuous = np.full(len(model.learnable), np.nan)
+        falling = model._create_dbn(U_UP, BANG, 2000)
+        for in_air in (0, 1):
+            values[model.column["air"]] = in_air
+            for _ in range(20):
+                falling.record((), values.copy(), continuous, bool(in_air))
+        with_context(model, falling, "air")
+        assert falling.table() == {(0,): (0, 20), (1,): (20, 20)}
+        _deterministic_dbn(agent, U_UP, LAMP, 20, 20)
+        agent._make_plans(2000)
+        made[lift] = {agent.plans[p].goal for p in agent.plans}
+    # in the air the bang follows soon on every step without u (rate 1.0 over 250 steps):
+    # rel 0.95 is no cause there; the lamp never lights without u
+    assert made[0.0] == {BANG, LAMP}
+    assert made[1.5] == {LAMP}

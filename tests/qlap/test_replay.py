@@ -7,6 +7,7 @@ import numpy as np
 from qlap.events import Event
 from qlap.model import Model
 from qlap.params import Params
+from qlap.protocol import VariableSpec
 from qlap.replay import Replay
 from tests.qlap.test_landmarks import LIGHT_ON, MOTOR_UP, THRESHOLD_SPECS, drive, threshold_world
 
@@ -81,3 +82,56 @@ def test_a_wrong_context_is_dropped_and_grown_again_from_the_history():
         contexts[refit] = (dbn.context, dbn.sufficiently_deterministic)
     assert contexts[0] == (("light",), False)
     assert contexts[50] == (("x",), True)
+
+
+# A 40-step cycle: u turns positive at 0 (the lamp lights at 3, its effect), a ball is in the
+# air at 20-24 whatever u does and bangs at 25.
+CHUTE_SPECS = [
+    VariableSpec("u", "motor", -1, 1),
+    VariableSpec("lamp", "nominal", 0, 1, (0.0, 1.0)),
+    VariableSpec("air", "nominal", 0, 1, (0.0, 1.0)),
+    VariableSpec("bang", "nominal", 0, 1, (0.0, 1.0)),
+]
+U_UP = Event("u", 0.0, math.inf)
+IN_AIR, BANG, LAMP = Event("air", 1.0, 1.0), Event("bang", 1.0, 1.0), Event("lamp", 1.0, 1.0)
+
+
+def chute(cycles, model=None):
+    """The chute's readings and commands fed to ``model`` (a new one by default)."""
+    model = Model(CHUTE_SPECS, Params()) if model is None else model
+    for t in range(1, 40 * cycles + 1):
+        phase = (t + 29) % 40  # from phase 30: u's first onset is seen
+        model.sense(t, {"lamp": float(phase == 3), "air": float(20 <= phase <= 24),
+                        "bang": float(phase == 25)})
+        model.act(t, {"u": 0.5 if phase in (0, 1) else 0.0})
+    return model
+
+
+def with_context(model, dbn, name):
+    from qlap.contexts import ContextChoice
+
+    dbn.add_context(name, ContextChoice(model.column[name], 0.0, 0.0, 0.0))
+    return dbn
+
+
+def test_spontaneous_rate_is_how_often_the_effect_comes_without_the_cause_nearby():
+    model = chute(50)
+    replay = Replay.of(model)
+    # in the air (phases 20-24, none within 10 steps of u's onset at 0) the bang follows
+    # soon every time: the ball falls whatever the hand does
+    falling = with_context(model, model._create_dbn(U_UP, BANG, 2000), "air")
+    assert replay.spontaneous_rate(model, falling, (1,), 10) == (1.0, 250)
+    # on the ground, away from u's onsets (phases 11-19 and 25-29), the bang is soon after
+    # phases 15-19 only: 5 of 14
+    rate, steps = replay.spontaneous_rate(model, falling, (0,), 10)
+    assert (rate, steps) == (5 / 14, 14 * 50)
+    # the ball is never in the air while the lamp is lit: with too few rows for (air, lamp)
+    # the sub-contexts stand in, the highest rate among those with enough rows (air alone)
+    both = with_context(model, with_context(model, model._create_dbn(U_UP, BANG, 2000), "air"),
+                        "lamp")
+    assert replay.spontaneous_rate(model, both, (1, 1), 10, min_rows=10) == (1.0, 250)
+    # and with more rows asked for than air has, the empty context: phases 15-24 of 11-29
+    assert replay.spontaneous_rate(model, both, (1, 1), 10, min_rows=300) == (10 / 19, 950)
+    # the lamp never lights without u's onset 3 steps before it
+    lamp = model._create_dbn(U_UP, LAMP, 2000)
+    assert replay.spontaneous_rate(model, lamp, (), 10) == (0.0, 19 * 50)
