@@ -12,7 +12,9 @@ import argparse
 import importlib
 import sys
 
-COMMANDS = ("world", "inspect", "chain", "run", "serve", "experiment", "report", "bench")
+COMMANDS = (
+    "world", "inspect", "chain", "run", "probe", "serve", "experiment", "report", "bench",
+)
 
 
 class CommandError(Exception):

@@ -187,3 +187,90 @@ def _seeds(seed: int, episodes: int) -> tuple[list[int], int]:
     rng = np.random.default_rng(seed)
     seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=episodes)]
     return seeds, int(rng.integers(0, 2**31 - 1))
+
+
+@dataclass(frozen=True)
+class ProbeResult:
+    """A frozen copy calling one action again and again, beside a babbling copy, over the
+    same episodes (``qlap probe``): per episode the step at which the action's goal event
+    first happened (None: never), the calls of the action, and the labels ``watch`` gave."""
+
+    action: str
+    max_steps: int
+    goal_steps: tuple[int | None, ...]
+    calls: tuple[int, ...]
+    labels: tuple[tuple[str, ...], ...]
+    baseline_goal_steps: tuple[int | None, ...]
+    baseline_labels: tuple[tuple[str, ...], ...]
+
+    @property
+    def episodes(self) -> int:
+        return len(self.goal_steps)
+
+    @staticmethod
+    def reached(steps: Sequence[int | None]) -> int:
+        """Episodes in which the goal event happened."""
+        return sum(s is not None for s in steps)
+
+    def to_dict(self) -> dict:
+        """A JSON-ready dict."""
+        data = asdict(self)
+        for key, value in data.items():
+            if isinstance(value, tuple):
+                data[key] = [list(v) if isinstance(v, tuple) else v for v in value]
+        return data
+
+
+def probe(
+    agent,
+    world,
+    action: str,
+    episodes: int = 40,
+    max_steps: int = 300,
+    seed: int = 0,
+    watch: Callable[[Mapping[str, float], Mapping[str, float]], Sequence[str]] | None = None,
+) -> ProbeResult:
+    """Let a frozen copy of ``agent`` call ``action`` (a name, ``qa(X, x)``) again and again
+    in ``episodes`` episodes of at most ``max_steps`` steps, as the evaluation does with
+    ``qa(bang, 1)`` (§9), and a babbling copy in the same episodes; record when the action's
+    goal event ``X→x`` first happens in each.  ``watch(before, after)`` names what a step
+    showed (the app's: the block moved, the block fell).  Raises ``KeyError`` naming the
+    action if the agent has none of that name, ``ValueError`` for a motor action."""
+    found = agent.action(action)
+    if found is None:
+        raise KeyError(action)
+    if found.motor:
+        raise ValueError(f"{action} is a motor action: it sets its value at once, no plan to probe")
+    goal = found.goal
+    seeds, policy_seed = _seeds(seed, episodes)
+
+    def run(frozen) -> tuple[list[int | None], list[int], list[tuple[str, ...]]]:
+        goal_steps, calls, labels = [], [], []
+        for episode_seed in seeds:
+            reading = world.reset(seed=int(episode_seed))
+            frozen.begin_episode()
+            before_calls = frozen.counters.calls(found.name)
+            seen: set[str] = set()
+            held, reached = None, None
+            for n in range(1, max_steps + 1):
+                motors = frozen.step(reading)  # senses the reading of step n - 1
+                holds = frozen.model.holds(goal)
+                if reached is None and holds and held is False:
+                    reached = n - 1
+                held = holds
+                after = world.step(motors)
+                if watch is not None:
+                    seen.update(watch(reading, after))
+                reading = after
+            goal_steps.append(reached)
+            calls.append(frozen.counters.calls(found.name) - before_calls)
+            labels.append(tuple(sorted(seen)))
+        return goal_steps, calls, labels
+
+    own = run(agent.frozen(seed=policy_seed, task=action))
+    baseline = run(agent.frozen(seed=policy_seed, task=None))
+    return ProbeResult(
+        action=found.name, max_steps=max_steps,
+        goal_steps=tuple(own[0]), calls=tuple(own[1]), labels=tuple(own[2]),
+        baseline_goal_steps=tuple(baseline[0]), baseline_labels=tuple(baseline[2]),
+    )

@@ -646,3 +646,26 @@ def test_min_plan_lift_keeps_a_context_that_brings_the_effect_anyway_from_making
     # rel 0.95 is no cause there; the lamp never lights without u
     assert made[0.0] == {BANG, LAMP}
     assert made[1.5] == {LAMP}
+
+
+def test_probe_calls_an_action_again_and_again_beside_babbling(grown):
+    from qlap.evaluation import probe
+
+    agent, _ = grown
+    world = Line()
+    assert agent.action("qa(light, 1)").status(agent.params) == CLOSED
+
+    def watch(before, after):
+        return ["lit"] if after["light"] > before["light"] else []
+
+    result = probe(agent, world, "qa(light, 1)", episodes=5, max_steps=60, seed=1, watch=watch)
+    # the point starts at 2, below the mark at 3: the closed action lights it in every episode,
+    # soon; babbling in the same five episodes does not always
+    assert result.episodes == 5 and result.reached(result.goal_steps) == 5
+    assert max(result.goal_steps) < 30 and all(c >= 1 for c in result.calls)
+    assert all(labels == ("lit",) for labels in result.labels)
+    assert result.reached(result.baseline_goal_steps) < 5
+    data = result.to_dict()
+    assert data["action"] == "qa(light, 1)" and len(data["baseline_goal_steps"]) == 5
+    with pytest.raises(KeyError):
+        probe(agent, world, "qa(light, 7)")

@@ -1,0 +1,59 @@
+"""`qlap probe`: a saved agent's frozen copy calls one action again and again, beside babbling."""
+
+import json
+
+import pytest
+
+from app.cli import main
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory):
+    pytest.importorskip("pybullet")
+    folder = tmp_path_factory.mktemp("probe")
+    code = main(["run", "--steps", "6000", "--seed", "2", "--evaluate-every", "0",
+                 "--checkpoint-every", "3000", "--checkpoint-dir", str(folder), "--quiet"])
+    assert code == 0
+    return folder
+
+
+def test_probe_json_of_the_latest_checkpoint(checkpoints, capsys):
+    capsys.readouterr()
+    code = main(["probe", str(checkpoints), "--action", "qa(h_x', (0, +∞))", "--episodes", "3",
+                 "--steps", "30", "--json"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    assert (data["step"], data["action"], data["max_steps"]) == (6000, "qa(h_x', (0, +∞))", 30)
+    assert data["checkpoint"].endswith("step-6000")
+    assert [p["dbn"] for p in data["plans"]] == ["DBN#0⟨∅ : u_x→(0, +∞) ⇒ h_x'→+⟩"]
+    # the hand is made to move right in every episode, babbling does it in one of the three
+    assert data["goal_steps"] == [7, 12, 1] and data["calls"] == [2, 2, 4]
+    assert data["baseline_goal_steps"] == [None, None, 8]
+    assert data["labels"][2] == ["block fell", "block moved"]
+
+
+def test_probe_text_names_both_policies(checkpoints, capsys):
+    capsys.readouterr()
+    assert main(["probe", str(checkpoints / "step-6000.json"), "--action", "qa(h_x', (0, +∞))",
+                 "--episodes", "3", "--steps", "30"]) == 0
+    out = capsys.readouterr().out
+    assert "qa(h_x', (0, +∞)) of the agent at step 6000" in out
+    assert "calling it: goal in 3/3 episodes" in out and "babbling  : goal in 1/3" in out
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--action", "qa(bang, 1)"], "has no action 'qa(bang, 1)'; its actions:"),
+    (["--episodes", "0"], "--episodes must be at least 1, not 0"),
+    (["--steps", "-5"], "--steps must be at least 1, not -5"),
+    (["--action", "qa(u_x, (0, +∞))"], "qa(u_x, (0, +∞)) is a motor action"),
+])
+def test_bad_input_is_one_line(checkpoints, capsys, extra, message):
+    capsys.readouterr()
+    assert main(["probe", str(checkpoints), *extra]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_a_folder_without_checkpoints_is_named(tmp_path, capsys):
+    assert main(["probe", str(tmp_path)]) == 2
+    assert f"no checkpoint (step-<N>.json and .npz) in {tmp_path}" in capsys.readouterr().err
