@@ -12,10 +12,10 @@ once the agent practises its own actions.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from itertools import combinations
 
 import numpy as np
 
+from qlap.contexts import reliability
 from qlap.dbn import DBN
 from qlap.qualitative import DIRECTION
 
@@ -82,16 +82,20 @@ class Replay:
         return np.flatnonzero(holds & ~before)
 
     def spontaneous_rate(
-        self, model, dbn: DBN, value: tuple[int, ...], window: int, min_rows: int = 1
+        self, model, dbn: DBN, value: tuple[int, ...], window: int
     ) -> tuple[float, int]:
-        """``P(soon E2 | context = value, no E1 within window steps either side)`` over the
-        history, and the number of such rows: how often ``dbn``'s consequent follows within
-        ``window`` steps in that context value with no occurrence of its antecedent near
-        enough to cause it (``Params.min_plan_lift``).  Where the value has fewer than
-        ``min_rows`` such rows, the largest sub-contexts (context variables dropped) that have
-        that many stand in, the highest rate among them (as :meth:`DBN.estimate` backs off);
-        ``(0.0, 0)`` if none has."""
+        """How often ``dbn``'s consequent follows soon in context value ``value`` without its
+        antecedent, over the history: ``(n(soon E2) + 1) / (n + 2)`` over the ``n`` rows with
+        that value and no E1 within ``window`` steps either side (Laplace, as rel is, so a
+        value seldom seen without its cause reads near 1/2), and ``n``
+        (``Params.min_plan_lift``)."""
         n = len(self.values)
+        rows = np.ones(n, dtype=bool)
+        for name, index in zip(dbn.context, value, strict=True):
+            column = model.column.get(name)
+            if column is None:
+                return float(reliability(0, 0)), 0
+            rows &= (self.values[:, column] == index) & self.known[:, column]
         t = np.arange(n)
         last = np.minimum(t + window, n - 1) + 1
         causes = np.zeros(n + 1, dtype=np.int64)
@@ -100,26 +104,10 @@ class Replay:
         effects = np.zeros(n + 1, dtype=np.int64)
         effects[1:][self.onsets(model, dbn.consequent)] = 1
         effects = np.cumsum(effects)
-        free = causes[last] == causes[np.maximum(t - window, 0)]  # no E1 in [t - k, t + k]
+        rows &= causes[last] == causes[np.maximum(t - window, 0)]  # no E1 in [t - k, t + k]
         soon = effects[last] > effects[t + 1]  # E2 in (t, t + k]
-        matches = []
-        for name, index in zip(dbn.context, value, strict=True):
-            column = model.column.get(name)
-            if column is None:
-                return 0.0, 0
-            matches.append((self.values[:, column] == index) & self.known[:, column])
-        for kept in range(len(matches), -1, -1):
-            found = []
-            for keep in combinations(range(len(matches)), kept):
-                rows = free.copy()
-                for i in keep:
-                    rows &= matches[i]
-                steps = int(rows.sum())
-                if steps >= min_rows:
-                    found.append((float(soon[rows].mean()), steps))
-            if found:
-                return max(found)
-        return 0.0, 0
+        steps = int(rows.sum())
+        return float(reliability(int(soon[rows].sum()), steps)), steps
 
     def seed(self, model, dbn: DBN) -> int:
         """Record in ``dbn`` the trials its antecedent's occurrences in the history resolved

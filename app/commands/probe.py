@@ -92,9 +92,12 @@ def run(args: argparse.Namespace) -> int:
     action = agent.action(args.action)
     if action is None:
         names = sorted(a.name for a in agent.actions.values() if not a.motor)
+        variable = args.action.removeprefix("qa(").partition(",")[0].strip()
+        same = [n for n in names if n.startswith(f"qa({variable},")]
+        listed = f"its actions on {variable}: " if same else "its actions: "
         raise CommandError(
-            f"the agent at step {agent.t} has no action {args.action!r}; its actions: "
-            + (", ".join(names) if names else "none but the motors")
+            f"the agent at step {agent.t} has no action {args.action!r}; {listed}"
+            + (", ".join(same or names) or "none but the motors")
         )
     if action.motor:
         raise CommandError(f"{action.name} is a motor action: it sets its value at once, "

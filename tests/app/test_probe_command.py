@@ -42,7 +42,9 @@ def test_probe_text_names_both_policies(checkpoints, capsys):
 
 
 @pytest.mark.parametrize(("extra", "message"), [
-    (["--action", "qa(bang, 1)"], "has no action 'qa(bang, 1)'; its actions:"),
+    (["--action", "qa(bang, 1)"], "has no action 'qa(bang, 1)'; its actions: qa(h_x', "),
+    (["--action", "qa(h_x', 0)"],
+     "no action \"qa(h_x', 0)\"; its actions on h_x': qa(h_x', (-∞, 0)), "),
     (["--episodes", "0"], "--episodes must be at least 1, not 0"),
     (["--steps", "-5"], "--steps must be at least 1, not -5"),
     (["--action", "qa(u_x, (0, +∞))"], "qa(u_x, (0, +∞)) is a motor action"),

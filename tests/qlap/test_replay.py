@@ -120,18 +120,14 @@ def test_spontaneous_rate_is_how_often_the_effect_comes_without_the_cause_nearby
     # in the air (phases 20-24, none within 10 steps of u's onset at 0) the bang follows
     # soon every time: the ball falls whatever the hand does
     falling = with_context(model, model._create_dbn(U_UP, BANG, 2000), "air")
-    assert replay.spontaneous_rate(model, falling, (1,), 10) == (1.0, 250)
+    assert replay.spontaneous_rate(model, falling, (1,), 10) == (251 / 252, 250)
     # on the ground, away from u's onsets (phases 11-19 and 25-29), the bang is soon after
     # phases 15-19 only: 5 of 14
-    rate, steps = replay.spontaneous_rate(model, falling, (0,), 10)
-    assert (rate, steps) == (5 / 14, 14 * 50)
-    # the ball is never in the air while the lamp is lit: with too few rows for (air, lamp)
-    # the sub-contexts stand in, the highest rate among those with enough rows (air alone)
+    assert replay.spontaneous_rate(model, falling, (0,), 10) == (251 / 702, 700)
+    # the ball is never in the air while the lamp is lit: no rows, rate 1/2
     both = with_context(model, with_context(model, model._create_dbn(U_UP, BANG, 2000), "air"),
                         "lamp")
-    assert replay.spontaneous_rate(model, both, (1, 1), 10, min_rows=10) == (1.0, 250)
-    # and with more rows asked for than air has, the empty context: phases 15-24 of 11-29
-    assert replay.spontaneous_rate(model, both, (1, 1), 10, min_rows=300) == (10 / 19, 950)
+    assert replay.spontaneous_rate(model, both, (1, 1), 10) == (0.5, 0)
     # the lamp never lights without u's onset 3 steps before it
     lamp = model._create_dbn(U_UP, LAMP, 2000)
-    assert replay.spontaneous_rate(model, lamp, (), 10) == (0.0, 19 * 50)
+    assert replay.spontaneous_rate(model, lamp, (), 10) == (1 / 952, 950)
