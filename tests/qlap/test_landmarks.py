@@ -222,3 +222,40 @@ def test_history_ring_buffer_is_bounded_and_in_time_order():
         1: [5, 7],
     }
     assert len(history.events) == 4
+
+
+def test_landmark_split_recounts_the_split_values_buffered_trials_when_asked():
+    # the light follows the motor above x = 3, but x's only landmark is at 2
+    model = Model(THRESHOLD_SPECS, Params(landmark_restarts="recount"))
+    model.add_landmark("x", 2.0)
+    drive(model, threshold_world(2000, seed=0, threshold=3.0))
+    model.learn_dbns(2000)
+    drive(model, threshold_world(4000, seed=1, threshold=3.0), start=2001)
+    model.grow_contexts(6000)
+    dbn = model.dbn_for(MOTOR_UP, LIGHT_ON)
+    assert dbn.context == ("x",)
+    table = dbn.table()
+    assert sorted(table) == [(0,), (2,)] and 0.3 < dbn.rel((2,)) < 0.7
+    assert dbn.samples_written < 500  # every trial is still in the buffer
+    model.add_landmark("x", 3.0)
+    after = dbn.table()
+    # x < 2 kept as it was; the trials of (2, +inf) go to (2, 3) or (3, +inf) by their x at E1
+    assert after[(0,)] == table[(0,)]
+    assert set(after) == {(0,), (2,), (4,)}
+    assert after[(2,)][1] + after[(4,)][1] == table[(2,)][1]
+    assert after[(2,)][0] == 0 and after[(4,)][0] == after[(4,)][1]
+    # a second landmark in the upper part splits the recounted cell again, from the same buffer
+    model.add_landmark("x", 3.5)
+    again = dbn.table()
+    assert again[(2,)] == after[(2,)] and set(again) == {(0,), (2,), (4,), (6,)}
+    assert again[(4,)][1] + again[(6,)][1] == after[(4,)][1]
+    # with "interval" the split value's cells are forgotten instead
+    model = Model(THRESHOLD_SPECS, Params(landmark_restarts="interval"))
+    model.add_landmark("x", 2.0)
+    drive(model, threshold_world(2000, seed=0, threshold=3.0))
+    model.learn_dbns(2000)
+    drive(model, threshold_world(4000, seed=1, threshold=3.0), start=2001)
+    model.grow_contexts(6000)
+    dbn = model.dbn_for(MOTOR_UP, LIGHT_ON)
+    model.add_landmark("x", 3.0)
+    assert set(dbn.table()) == {(0,)}
