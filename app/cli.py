@@ -45,6 +45,17 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_episode_end_argument(parser: argparse.ArgumentParser) -> None:
+    """``--episode-end {task,moved}``: when an evaluation episode ends besides on success and
+    after its steps (:attr:`app.runloop.RunConfig.episode_end`)."""
+    parser.add_argument(
+        "--episode-end", choices=("task", "moved"), default="task",
+        help="evaluation episodes end on success or after their steps (task, the default), or "
+             "also once the block was moved and came to rest on the table (moved: the paper's "
+             "'300 timesteps or until the block was moved', one stroke per episode)",
+    )
+
+
 def parse_overrides(overrides, base=None):
     """``Params`` with the ``NAME=VALUE`` overrides applied (values in JSON; text fields may
     be bare: ``plan_choice=state``); a bad name or value is a :class:`CommandError`."""

@@ -59,6 +59,8 @@ class StudyConfig:
     """Steps between agent checkpoints (what an interrupted study resumes from)."""
     params: Params = field(default_factory=Params)
     """QLAP's parameters, the same for every agent."""
+    episode_end: str = "task"
+    """When an evaluation episode ends (:attr:`app.runloop.RunConfig.episode_end`)."""
 
     def __post_init__(self) -> None:
         check_config(self)
@@ -91,6 +93,8 @@ def check_config(config: StudyConfig) -> None:
     for name in ("agents", "steps", "evaluate_every", "episodes", "checkpoint_every"):
         if getattr(config, name) < 1:
             raise StudyError(f"{name} must be at least 1, not {getattr(config, name)}")
+    if config.episode_end not in ("task", "moved"):
+        raise StudyError(f"episode_end must be task or moved, not {config.episode_end!r}")
     if config.steps % config.evaluate_every:
         raise StudyError("steps must be a multiple of evaluate_every")
 
@@ -126,6 +130,7 @@ def run_config(config: StudyConfig, condition: str, index: int):
         params=config.params,
         reset_at_checkpoint=True,
         evaluation_seed_base=paired_evaluation_seed(config.seed, index),
+        episode_end=config.episode_end,
     )
     if condition == "non-transfer":
         return RunConfig(steps=config.steps, hidden=(), **common)

@@ -31,10 +31,11 @@ import numpy as np
 
 from qlap.agent import Agent
 from qlap.checkpoint import latest_checkpoint
-from qlap.evaluation import Episodes, EvaluationResult, evaluate
+from qlap.evaluation import EndWhenMoved, Episodes, EvaluationResult, evaluate
 from qlap.params import Params
 
 ACTION_CHOICES = ("random", "iac")
+EPISODE_ENDS = ("moved", "task")
 LOOP_STATE = "runloop.json"
 
 
@@ -71,6 +72,10 @@ class RunConfig:
     reset_at_checkpoint: bool = False
     """Reset the world at each checkpoint as a resume does, so a resumed run continues exactly
     as the uninterrupted one (the experiment's agents)."""
+    episode_end: str = "task"
+    """When an evaluation episode ends besides on success and after ``episode_steps``:
+    ``"moved"``, once the block has been moved and come to rest on the table (the paper's "or
+    until the block was moved": one stroke per episode); ``"task"``, never (QLAP.md §9)."""
     evaluation_seed_base: int | None = None
     """When set, the evaluation's seed (its episodes and babbling baseline) derives from this
     instead of the run's seed: a study gives agent i of both conditions the same one, so their
@@ -93,6 +98,10 @@ class RunConfig:
                 raise RunConfigError(f"{name} must be positive, not {value}")
         if self.evaluation_episodes < 1 or self.episode_steps < 1:
             raise RunConfigError("evaluation_episodes and episode_steps must be at least 1")
+        if self.episode_end not in EPISODE_ENDS:
+            raise RunConfigError(
+                f"episode_end must be one of {', '.join(EPISODE_ENDS)}, not {self.episode_end!r}"
+            )
 
     @property
     def agent_params(self) -> Params:
@@ -122,6 +131,15 @@ class RunConfig:
         if isinstance(values.get("params"), Mapping):
             values["params"] = Params.from_dict(dict(values["params"]))
         return cls(**values)
+
+
+def episode_end(name: str):
+    """The evaluation's episode-end rule named ``name`` (:attr:`RunConfig.episode_end`)."""
+    if name == "task":
+        return None
+    from sim.variables import BLOCK_MOVED, BLOCK_READINGS
+
+    return EndWhenMoved(BLOCK_READINGS, BLOCK_MOVED)
 
 
 def _sim_world(seed: int | None, hidden: Sequence[str]):
@@ -235,6 +253,7 @@ class RunLoop:
             max_steps=self.config.episode_steps,
             seed=self.config.evaluation_seed,
             baseline=self.baseline,
+            end=episode_end(self.config.episode_end),
         )
         self.baseline = result.baseline
         self.evaluations.append(result.to_dict())

@@ -4,7 +4,10 @@ A frozen copy of the agent (it acts but does not learn) is tested on ``episodes`
 most ``max_steps`` steps; each step costs ``-0.01`` and success earns ``+10``, so an episode that
 succeeds at step ``n`` scores ``10 - 0.01 n`` and one that never does scores ``-0.01 max_steps``.
 Every episode resets the world (block and hand at random) with a seed drawn from the
-evaluation's own generator; it ends as soon as the block reaches the floor (``bang``).
+evaluation's own generator; it ends as soon as the block reaches the floor (``bang``) and, with
+an :class:`EndWhenMoved` rule (the paper's "each episode lasted for 300 timesteps or until the
+block was moved"), also once the block has moved and come to rest again without falling: one
+stroke per episode.
 
 The frozen agent calls ``qa(bang, 1)`` again and again; where it has no such action it babbles,
 which is also the random baseline reported beside it.  The baseline depends on the seed only,
@@ -69,6 +72,7 @@ class EvaluationResult:
     baseline_rewards: tuple[float, ...]
     has_task_action: bool
     seed: int
+    episode_end: str = "task"  # "moved": the paper's one-stroke episodes (EndWhenMoved)
 
     def to_dict(self) -> dict:
         """A JSON-ready dict."""
@@ -84,7 +88,8 @@ class EvaluationResult:
 
 
 def episode_reward(success_step: int | None, max_steps: int) -> float:
-    """``10 - 0.01 n`` when the task is done at step ``n``, else ``-0.01 max_steps`` (§9)."""
+    """``10 - 0.01 n`` when the task is done at step ``n``, else ``-0.01 max_steps`` (§9;
+    ``max_steps`` is then the episode's length)."""
     if success_step is None:
         return STEP_REWARD * max_steps
     return SUCCESS_REWARD + STEP_REWARD * success_step
@@ -95,27 +100,74 @@ def task_done(reading: Mapping[str, float]) -> bool:
     return reading.get(TASK_VARIABLE, 0.0) >= 0.5
 
 
+class EndWhenMoved:
+    """The paper's episode end (§IV-B): the episode is over, failed, once any of ``variables``
+    (readings that only the block's motion changes) moved by more than ``tolerance`` in a step
+    and then stayed within it for ``rest_steps`` steps in a row, the block on the table.  A
+    block pushed over an edge keeps moving until it lands: that stroke is a success."""
+
+    name = "moved"
+
+    def __init__(self, variables: Sequence[str], tolerance: float = 0.02, rest_steps: int = 10):
+        if rest_steps < 1:
+            raise ValueError(f"rest_steps must be at least 1, not {rest_steps}")
+        self.variables = tuple(variables)
+        self.tolerance = tolerance
+        self.rest_steps = rest_steps
+        self.moved = False
+        self.still = 0
+
+    def begin(self) -> None:
+        self.moved, self.still = False, 0
+
+    def __call__(self, before: Mapping[str, float], after: Mapping[str, float]) -> bool:
+        """Whether the episode ends (failed) after this step."""
+        if any(
+            abs(after[k] - before[k]) > self.tolerance
+            for k in self.variables if k in after and k in before
+        ):
+            self.moved, self.still = True, 0
+            return False
+        if self.moved:
+            self.still += 1
+        return self.moved and self.still >= self.rest_steps
+
+
+def episode_end_name(end: EndWhenMoved | None) -> str:
+    """``"moved"`` for the paper's one-stroke episodes, ``"task"`` for episodes that end only
+    on success or after ``max_steps``."""
+    return "task" if end is None else end.name
+
+
 def run_episodes(
     policy: Callable[[Mapping[str, float]], Mapping[str, float]],
     begin: Callable[[], None],
     world,
     episode_seeds: Sequence[int],
     max_steps: int,
+    end: EndWhenMoved | None = None,
 ) -> Episodes:
-    """Run ``policy`` for one episode per seed; ``begin`` is called after each reset."""
+    """Run ``policy`` for one episode per seed; ``begin`` is called after each reset.  An
+    episode ends on success, after ``max_steps`` steps, or when ``end`` says so (failed; the
+    steps not taken cost nothing, as in the paper)."""
     rewards, lengths, successes = [], [], 0
     for episode_seed in episode_seeds:
         reading = world.reset(seed=int(episode_seed))
         begin()
-        done_at = None
+        if end is not None:
+            end.begin()
+        done_at, length = None, max_steps
         for n in range(1, max_steps + 1):
-            reading = world.step(policy(reading))
+            before, reading = reading, world.step(policy(reading))
             if task_done(reading):
-                done_at = n
+                done_at = length = n
+                break
+            if end is not None and end(before, reading):
+                length = n
                 break
         successes += done_at is not None
-        rewards.append(episode_reward(done_at, max_steps))
-        lengths.append(max_steps if done_at is None else done_at)
+        rewards.append(episode_reward(done_at, length))
+        lengths.append(length)
     return Episodes(tuple(rewards), tuple(lengths), successes)
 
 
@@ -142,13 +194,13 @@ class Babbler:
 
 def evaluate_babbling(
     world, episodes: int = 100, max_steps: int = 300, seed: int = 0,
-    params: Params = Params(),
+    params: Params = Params(), end: EndWhenMoved | None = None,
 ) -> Episodes:
     """The babbling baseline alone (§9)."""
     seeds, policy_seed = _seeds(seed, episodes)
     motors = [v.name for v in world.variables if v.kind == "motor"]
     babbler = Babbler(motors, params, policy_seed)
-    return run_episodes(babbler, babbler.begin, world, seeds, max_steps)
+    return run_episodes(babbler, babbler.begin, world, seeds, max_steps, end)
 
 
 def evaluate(
@@ -159,18 +211,21 @@ def evaluate(
     seed: int = 0,
     baseline: Episodes | None = None,
     task: str = BANG_ACTION,
+    end: EndWhenMoved | None = None,
 ) -> EvaluationResult:
     """Evaluate a frozen copy of ``agent`` on ``world`` beside the babbling baseline (§9).
 
     ``world`` must show ``bang`` (the evaluation world has every variable).  Where the agent
     has no ``task`` action its episodes *are* babbling, so the baseline is reported for both.
+    ``end``: the paper's one-stroke episodes (:class:`EndWhenMoved`); None: an episode ends
+    only on success or after ``max_steps``.  A ``baseline`` passed in must use the same.
     """
     seeds, policy_seed = _seeds(seed, episodes)
     if baseline is None:
-        baseline = evaluate_babbling(world, episodes, max_steps, seed, agent.params)
+        baseline = evaluate_babbling(world, episodes, max_steps, seed, agent.params, end)
     frozen = agent.frozen(seed=policy_seed, task=task)
     has_action = frozen.task is not None
-    own = run_episodes(frozen.step, frozen.begin_episode, world, seeds, max_steps) \
+    own = run_episodes(frozen.step, frozen.begin_episode, world, seeds, max_steps, end) \
         if has_action else baseline
     return EvaluationResult(
         step=int(agent.t), episodes=episodes,
@@ -178,7 +233,7 @@ def evaluate(
         rewards=own.rewards, steps=own.steps,
         baseline_mean_reward=baseline.mean, baseline_stderr=baseline.stderr,
         baseline_success_rate=baseline.success_rate, baseline_rewards=baseline.rewards,
-        has_task_action=has_action, seed=seed,
+        has_task_action=has_action, seed=seed, episode_end=episode_end_name(end),
     )
 
 

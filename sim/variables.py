@@ -78,6 +78,13 @@ VARIABLES: tuple[Variable, ...] = (
 """Every variable, in the order of readings and of the Gymnasium observation."""
 
 VARIABLE_NAMES: tuple[str, ...] = tuple(variable.name for variable in VARIABLES)
+
+BLOCK_READINGS: tuple[str, ...] = ("e_l", "e_r", "e_t")
+"""The readings only the block's own motion changes (its distances to the table's edges): what
+tells that the block was moved (``qlap probe``, the paper's one-stroke evaluation episodes)."""
+
+BLOCK_MOVED = 0.02
+"""A step moved the block when one of :data:`BLOCK_READINGS` changed by more than this."""
 MOTOR_NAMES: tuple[str, ...] = ("u_x", "u_y")
 SENSOR_NAMES: tuple[str, ...] = tuple(n for n in VARIABLE_NAMES if n not in MOTOR_NAMES)
 

@@ -130,6 +130,7 @@ function formConfig(form) {
     action_choice: data.get("action_choice"),
     hidden: data.getAll("hidden"),
     evaluate_every: data.get("evaluate_every") === "" ? null : Number(data.get("evaluate_every")),
+    episode_end: data.get("episode_end") || "task",
   };
   if (data.get("name")) config.name = data.get("name");
   return config;
@@ -277,7 +278,9 @@ function drawSelected() {
   const config = run.config || {};
   title.textContent = `Run ${runLabel(run)}: ${run.status}`;
   const hidden = (config.hidden || []).length ? `, hidden ${config.hidden.join(", ")}` : "";
-  status.textContent = `seed ${config.seed}, ${config.action_choice} action choice${hidden}; ` +
+  const oneStroke = config.episode_end === "moved" ? ", one-stroke evaluation episodes" : "";
+  status.textContent = `seed ${config.seed}, ${config.action_choice} action choice${hidden}` +
+    `${oneStroke}; ` +
     `step ${run.step.toLocaleString()} of ${(run.steps || 0).toLocaleString()}; ` +
     `updated ${new Date().toLocaleTimeString()}` + (run.error ? ` — ${run.error.split("\n")[0]}` : "");
   links.innerHTML = `export: <a href="/api/runs/${run.id}/export.csv">metrics CSV</a> · ` +

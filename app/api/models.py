@@ -28,6 +28,9 @@ class RunCreate(BaseModel):
         10_000, gt=0, description="steps between evaluations; null for none"
     )
     evaluation_episodes: int = Field(100, gt=0, le=10_000, description="episodes per evaluation")
+    episode_end: Literal["task", "moved"] = Field(
+        "task", description="evaluation episodes end on success or after 300 steps (task), or "
+        "also once the block was moved and came to rest (moved: the paper's one stroke)")
     params: dict[str, Any] = Field(
         default_factory=dict,
         description="QLAP parameters to change (qlap.params.Params fields), e.g. "

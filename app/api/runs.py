@@ -34,7 +34,7 @@ def run_config(body: RunCreate) -> RunConfig:
     return RunConfig(
         seed=body.seed, steps=body.steps, hidden=tuple(body.hidden), reveal_at=body.reveal_at,
         action_choice=body.action_choice, evaluate_every=body.evaluate_every,
-        evaluation_episodes=body.evaluation_episodes,
+        evaluation_episodes=body.evaluation_episodes, episode_end=body.episode_end,
         params=Params().with_overrides(body.params),
     )
 

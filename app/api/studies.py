@@ -41,6 +41,8 @@ class StudyCreate(BaseModel):
         default_factory=lambda: list(experiment.CONDITIONS), min_length=1)
     evaluate_every: int = Field(10_000, ge=1)
     episodes: int = Field(100, ge=1)
+    episode_end: Literal["task", "moved"] = Field(
+        "task", description="when an evaluation episode ends (moved: the paper's one stroke)")
     seed: int = Field(0, ge=0)
     checkpoint_every: int = Field(10_000, ge=1)
     workers: int = Field(os.cpu_count() or 1, ge=1, description="agents run at once")
@@ -95,7 +97,7 @@ def create_study(body: StudyCreate, settings: SettingsDep) -> Study:
         config = experiment.StudyConfig(
             agents=body.agents, steps=body.steps, conditions=tuple(body.conditions),
             evaluate_every=body.evaluate_every, episodes=body.episodes, seed=body.seed,
-            checkpoint_every=body.checkpoint_every)
+            checkpoint_every=body.checkpoint_every, episode_end=body.episode_end)
     except experiment.StudyError as error:
         raise HTTPException(422, str(error)) from None
     try:

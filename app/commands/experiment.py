@@ -15,7 +15,13 @@ import signal
 import sys
 import time
 
-from app.cli import CommandError, add_set_argument, load_settings, parse_overrides
+from app.cli import (
+    CommandError,
+    add_episode_end_argument,
+    add_set_argument,
+    load_settings,
+    parse_overrides,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,6 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--evaluate-every", type=int, default=10_000,
                         help="steps between evaluations (10000)")
     parser.add_argument("--episodes", type=int, default=100, help="episodes per evaluation (100)")
+    add_episode_end_argument(parser)
     parser.add_argument("--seed", type=int, default=0, help="the study's seed (0)")
     add_set_argument(parser)
     parser.add_argument("--checkpoint-every", type=int, default=10_000,
@@ -87,7 +94,8 @@ def _open(args: argparse.Namespace, settings):
             agents=args.agents, steps=args.steps,
             conditions=tuple(c.strip() for c in args.conditions.split(",") if c.strip()),
             evaluate_every=args.evaluate_every, episodes=args.episodes, seed=args.seed,
-            checkpoint_every=args.checkpoint_every, params=parse_overrides(args.overrides))
+            checkpoint_every=args.checkpoint_every, params=parse_overrides(args.overrides),
+            episode_end=args.episode_end)
         return experiment.open_study(settings.db_path, config, args.name)
     except (experiment.StudyError, study.StudyNotFound) as error:
         raise CommandError(str(error)) from None

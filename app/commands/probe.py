@@ -20,7 +20,6 @@ from pathlib import Path
 
 from app.cli import CommandError
 
-MOVED = 0.02
 """Change of a block edge's distance (e_l, e_r, e_t) in one step that counts as the block moving."""
 
 
@@ -36,8 +35,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def watch(before, after) -> list[str]:
     """What one world step showed: the block moved, the block fell (reached the floor)."""
+    from sim.variables import BLOCK_MOVED, BLOCK_READINGS
+
     seen = []
-    if any(abs(after[k] - before[k]) > MOVED for k in ("e_l", "e_r", "e_t") if k in after):
+    if any(abs(after[k] - before[k]) > BLOCK_MOVED for k in BLOCK_READINGS if k in after):
         seen.append("block moved")
     if after.get("bang", 0.0) >= 0.5:
         seen.append("block fell")

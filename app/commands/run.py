@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from app.cli import CommandError, add_set_argument, parse_overrides
+from app.cli import CommandError, add_episode_end_argument, add_set_argument, parse_overrides
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,6 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--evaluate-every", type=int, default=10_000,
                         help="steps between evaluations; 0 for none (10000)")
     parser.add_argument("--episodes", type=int, default=100, help="episodes per evaluation (100)")
+    add_episode_end_argument(parser)
     add_set_argument(parser)
     parser.add_argument("--action-choice", choices=("random", "iac"), default="random")
     parser.add_argument("--checkpoint-dir", type=Path, default=None,
@@ -50,6 +51,7 @@ def _config(args: argparse.Namespace):
         seed=args.seed, steps=args.steps, hidden=hidden, reveal_at=args.reveal_at,
         action_choice=args.action_choice, evaluate_every=args.evaluate_every or None,
         evaluation_episodes=args.episodes, checkpoint_every=args.checkpoint_every or None,
+        episode_end=args.episode_end,
         params=parse_overrides(args.overrides),
     )
     try:

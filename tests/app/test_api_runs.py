@@ -115,6 +115,7 @@ def test_stop_and_delete_of_unknown_run_are_404(client):
     ({"hidden": "bang"}, "hidden", "valid list"),
     ({"action_choice": "greedy"}, "action_choice", "'random' or 'iac'"),
     ({"evaluate_every": 0}, "evaluate_every", "greater than 0"),
+    ({"episode_end": "never"}, "episode_end", "'task' or 'moved'"),
     ({"colour": "red"}, "colour", "Extra inputs are not permitted"),
     ({"params": {"plan_choice": "greedy"}}, "params",
      "plan_choice must be one of 'success', 'state', not 'greedy'"),

@@ -58,6 +58,7 @@ def test_errors_are_named(client):
     assert bad.status_code == 422 and "multiple of evaluate_every" in bad.json()["detail"]
     assert client.post("/api/studies", json={**TINY, "agents": 0}).status_code == 422
     assert client.post("/api/studies", json={**TINY, "conditions": ["other"]}).status_code == 422
+    assert client.post("/api/studies", json={**TINY, "episode_end": "never"}).status_code == 422
 
 
 def test_stopping_a_finished_study_is_a_conflict(client, finished_study):

@@ -14,7 +14,7 @@ import pytest
 
 from app import db, study
 from app.cli import main
-from app.experiment import StudyConfig, agent_seed, run_config
+from app.experiment import StudyConfig, StudyError, agent_seed, run_config
 from app.settings import Settings
 
 TINY = ["--agents", "2", "--steps", "3000", "--evaluate-every", "1000", "--checkpoint-every",
@@ -67,6 +67,14 @@ def test_conditions_are_the_papers():
     assert (transfer.steps, transfer.hidden) == (300_000, ("bang", "z_f"))
     assert transfer.reveal_at == 150_000
     assert transfer.evaluate_after == 150_000 and plain.evaluate_after == 0
+    assert plain.episode_end == transfer.episode_end == "task"
+    moved = StudyConfig(steps=150_000, episode_end="moved")
+    assert run_config(moved, "transfer", 0).episode_end == "moved"
+    # a study logged before the option existed reads as the rule it used
+    old = {k: v for k, v in config.to_dict().items() if k != "episode_end"}
+    assert StudyConfig.from_dict(old).episode_end == "task"
+    with pytest.raises(StudyError, match="episode_end must be task or moved, not 'x'"):
+        StudyConfig(episode_end="x")
 
 
 def test_agent_i_of_both_conditions_is_evaluated_on_the_same_episodes():

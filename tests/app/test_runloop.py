@@ -92,6 +92,15 @@ def test_runs_evaluates_checkpoints_and_reports(tmp_path):
     assert json.loads(json.dumps(snapshot, allow_nan=False)) == snapshot
 
 
+def test_the_paper_episode_end_is_used_and_logged_when_asked():
+    with RunLoop(config(steps=500, episode_end="moved"), world_factory=Toy) as loop:
+        loop.run()
+        assert [e["episode_end"] for e in loop.evaluations] == ["moved"]
+    with RunLoop(config(steps=500), world_factory=Toy) as loop:
+        loop.run()
+        assert [e["episode_end"] for e in loop.evaluations] == ["task"]
+
+
 def test_resume_continues_from_the_latest_checkpoint(tmp_path):
     with RunLoop(config(steps=800), checkpoint_dir=tmp_path, world_factory=Toy) as first:
         first.run()
@@ -136,6 +145,7 @@ def test_stop_early_and_close_twice():
 @pytest.mark.parametrize("changes, message", [
     ({"steps": -1}, "steps"), ({"action_choice": "greedy"}, "action_choice"),
     ({"reveal_at": -5}, "reveal_at"), ({"evaluation_episodes": 0}, "evaluation_episodes"),
+    ({"episode_end": "never"}, "episode_end must be one of moved, task, not 'never'"),
 ])
 def test_bad_configs_are_named_errors(changes, message):
     with pytest.raises(RunConfigError, match=message):

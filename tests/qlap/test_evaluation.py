@@ -5,7 +5,7 @@ import math
 import pytest
 
 from qlap.agent import Agent
-from qlap.evaluation import episode_reward, evaluate, evaluate_babbling
+from qlap.evaluation import EndWhenMoved, episode_reward, evaluate, evaluate_babbling
 from qlap.params import Params
 from qlap.protocol import VariableSpec
 
@@ -93,3 +93,48 @@ def test_frozen_agent_does_not_learn_during_evaluation():
     before = agent.model.to_state()[0]["pairs"]
     evaluate(agent, Drop(20), episodes=2, max_steps=50, seed=0)
     assert agent.model.to_state()[0]["pairs"] == before and agent.t == 0
+
+
+class Slide(Drop):
+    """The block slides 0.5 a step over steps ``slide`` (a range) after each reset; it falls at
+    ``fall_at`` (None: never)."""
+
+    variables = Drop.variables + (VariableSpec("e_r", "continuous", 0.0, 10.0),)
+
+    def __init__(self, slide, fall_at=None):
+        super().__init__(fall_at)
+        self.slide = slide
+
+    def reset(self, seed=None):
+        return {**super().reset(seed), "e_r": 5.0}
+
+    def step(self, motors):
+        reading = super().step(motors)
+        return {**reading, "e_r": 5.0 - 0.5 * sum(1 for n in self.slide if n <= self.n)}
+
+
+def test_one_stroke_episode_ends_once_the_block_has_come_to_rest():
+    end = EndWhenMoved(("e_r",), tolerance=0.02, rest_steps=10)
+    # the block slides over steps 5-8 and stops: the episode ends 10 still steps later
+    world = Slide(range(5, 9))
+    result = evaluate_babbling(world, episodes=2, max_steps=300, seed=1, end=end)
+    assert result.steps == (18, 18) and result.successes == 0
+    assert result.rewards == pytest.approx((-0.18, -0.18))
+    # without the rule the episodes run their 300 steps
+    assert evaluate_babbling(Slide(range(5, 9)), episodes=1, seed=1).steps == (300,)
+    # a block that keeps sliding until it falls is a success
+    world = Slide(range(5, 40), fall_at=40)
+    assert evaluate_babbling(world, episodes=1, seed=1, end=end).rewards == pytest.approx((9.6,))
+    # a block never moved: the episode lasts its 300 steps
+    assert evaluate_babbling(Slide(()), episodes=1, seed=1, end=end).steps == (300,)
+
+
+def test_one_stroke_rule_is_reported_and_validated():
+    world = Slide(range(5, 9))
+    result = evaluate(Agent(Slide.variables, seed=0), world, episodes=1, seed=1,
+                      end=EndWhenMoved(("e_r",)))
+    assert result.episode_end == "moved" and result.steps == (18,)
+    assert evaluate(Agent(Slide.variables, seed=0), Slide(()), episodes=1,
+                    seed=1).episode_end == "task"
+    with pytest.raises(ValueError, match="rest_steps must be at least 1, not 0"):
+        EndWhenMoved(("e_r",), rest_steps=0)
