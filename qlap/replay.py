@@ -11,7 +11,7 @@ once the agent practises its own actions.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,6 +28,8 @@ class Replay:
     values: np.ndarray  # [row, column of Model.order] value index
     known: np.ndarray  # [row, column] whether the value was observed
     continuous: np.ndarray  # [row, Model.learnable] readings
+    # event -> cumulative count of its onsets (index i: onsets in rows < i), built once
+    _onset_sums: dict = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
     def of(cls, model) -> Replay:
@@ -98,16 +100,21 @@ class Replay:
             rows &= (self.values[:, column] == index) & self.known[:, column]
         t = np.arange(n)
         last = np.minimum(t + window, n - 1) + 1
-        causes = np.zeros(n + 1, dtype=np.int64)
-        causes[1:][self.onsets(model, dbn.antecedent)] = 1
-        causes = np.cumsum(causes)
-        effects = np.zeros(n + 1, dtype=np.int64)
-        effects[1:][self.onsets(model, dbn.consequent)] = 1
-        effects = np.cumsum(effects)
+        causes = self._onset_sum(model, dbn.antecedent)
+        effects = self._onset_sum(model, dbn.consequent)
         rows &= causes[last] == causes[np.maximum(t - window, 0)]  # no E1 in [t - k, t + k]
         soon = effects[last] > effects[t + 1]  # E2 in (t, t + k]
         steps = int(rows.sum())
         return float(reliability(int(soon[rows].sum()), steps)), steps
+
+    def _onset_sum(self, model, event) -> np.ndarray:
+        """``sums[i]``: onsets of ``event`` in rows ``< i`` (computed once per event)."""
+        sums = self._onset_sums.get(event)
+        if sums is None:
+            marks = np.zeros(len(self.values) + 1, dtype=np.int64)
+            marks[1:][self.onsets(model, event)] = 1
+            sums = self._onset_sums[event] = np.cumsum(marks)
+        return sums
 
     def seed(self, model, dbn: DBN) -> int:
         """Record in ``dbn`` the trials its antecedent's occurrences in the history resolved
