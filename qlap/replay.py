@@ -91,21 +91,41 @@ class Replay:
         that value and no E1 within ``window`` steps either side (Laplace, as rel is, so a
         value seldom seen without its cause reads near 1/2), and ``n``
         (``Params.min_plan_lift``)."""
-        n = len(self.values)
-        rows = np.ones(n, dtype=bool)
+        rows = np.ones(len(self.values), dtype=bool)
         for name, index in zip(dbn.context, value, strict=True):
             column = model.column.get(name)
             if column is None:
                 return float(reliability(0, 0)), 0
             rows &= (self.values[:, column] == index) & self.known[:, column]
+        quiet, soon = self._quiet(model, dbn, window)
+        rows &= quiet
+        steps = int(rows.sum())
+        return float(reliability(int(soon[rows].sum()), steps)), steps
+
+    def spontaneous_rates(
+        self, model, dbn: DBN, name: str, window: int, n_values: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`spontaneous_rate` for each value index of variable ``name`` alone (the DBN's
+        context aside): the Laplace rates and the rows counted, per value
+        (``Params.causal_contexts``)."""
+        column = model.column[name]
+        quiet, soon = self._quiet(model, dbn, window)
+        rows = quiet & self.known[:, column]
+        values = np.minimum(self.values[rows, column], n_values - 1)
+        steps = np.bincount(values, minlength=n_values)[:n_values]
+        soon_steps = np.bincount(values, weights=soon[rows], minlength=n_values)[:n_values]
+        return reliability(soon_steps, steps), steps
+
+    def _quiet(self, model, dbn: DBN, window: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per row: no E1 within ``window`` steps either side; E2 within the next ``window``."""
+        n = len(self.values)
         t = np.arange(n)
         last = np.minimum(t + window, n - 1) + 1
         causes = self._onset_sum(model, dbn.antecedent)
         effects = self._onset_sum(model, dbn.consequent)
-        rows &= causes[last] == causes[np.maximum(t - window, 0)]  # no E1 in [t - k, t + k]
+        quiet = causes[last] == causes[np.maximum(t - window, 0)]  # no E1 in [t - k, t + k]
         soon = effects[last] > effects[t + 1]  # E2 in (t, t + k]
-        steps = int(rows.sum())
-        return float(reliability(int(soon[rows].sum()), steps)), steps
+        return quiet, soon
 
     def _onset_sum(self, model, event) -> np.ndarray:
         """``sums[i]``: onsets of ``event`` in rows ``< i`` (computed once per event)."""

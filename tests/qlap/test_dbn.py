@@ -277,3 +277,43 @@ def test_record_many_is_recording_the_trials_one_at_a_time():
     assert np.array_equal(many.candidate_counts(), one.candidate_counts())
     (v1, l1), (v2, l2) = one.filled_samples(), many.filled_samples()
     assert np.array_equal(l1, l2) and len(l1) == 10 and np.array_equal(v1, v2)
+
+
+PRECURSOR_SPECS = [VariableSpec("u", "motor", -1, 1)] + [
+    VariableSpec(n, "nominal", 0, 1, SWITCH) for n in ("light", "w", "f")
+]
+
+
+def precursor_world(steps, seed, start=1):
+    """The light pulses two steps after the motor goes up when ``w`` is 1 — and, whatever the
+    motor does, at random a fifth of the steps while ``f`` is 1 (70 % of the time)."""
+    rng = np.random.default_rng(seed)
+    u, w, f = -0.5, 0.0, 0.0
+    pending = {}
+    for t in range(start, start + steps):
+        if t % 45 == 0:
+            w = float(rng.integers(2))
+        if t % 35 == 0:
+            f = float(rng.random() < 0.7)
+        if t % 30 == 0:
+            u = float(rng.uniform(0.1, 1.0) * (1 if u < 0 else -1))
+            if u > 0 and w == 1.0:
+                pending[t + 2] = 1.0
+        light = pending.pop(t, 0.0)
+        if f == 1.0 and rng.random() < 0.2:
+            light = 1.0
+        yield {"light": light, "w": w, "f": f}, {"u": u}
+
+
+@pytest.mark.parametrize(("causal", "context"), [(0.0, ("f",)), (1.5, ("w",))])
+def test_a_context_whose_reliable_value_brings_the_effect_anyway_is_set_aside(causal, context):
+    model = drive(Model(PRECURSOR_SPECS, Params(causal_contexts=causal)),
+                  precursor_world(4000, seed=3))
+    dbn = model._create_dbn(MOTOR_UP, LIGHT_ON, 4000)
+    drive(model, precursor_world(4000, seed=4, start=4001), start=4001)
+    model.grow_contexts(8000)
+    # f = 1 makes the light certain (45 of 45 trials), but it pulses as often without the motor
+    assert dbn.context == context
+    assert dbn.rel((1,)) > 0.95
+    if causal:
+        assert dbn.table() == {(0,): (24, 30), (1,): (37, 37)}
