@@ -102,19 +102,19 @@ class Replay:
         steps = int(rows.sum())
         return float(reliability(int(soon[rows].sum()), steps)), steps
 
-    def spontaneous_rates(
+    def spontaneous_counts(
         self, model, dbn: DBN, name: str, window: int, n_values: int
     ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`spontaneous_rate` for each value index of variable ``name`` alone (the DBN's
-        context aside): the Laplace rates and the rows counted, per value
-        (``Params.causal_contexts``)."""
+        """:meth:`spontaneous_rate`'s counts for each value index of variable ``name`` alone
+        (the DBN's context aside): per value, the rows with no E1 within ``window`` steps either
+        side after which E2 came soon, and those rows (``Params.causal_contexts``)."""
         column = model.column[name]
         quiet, soon = self._quiet(model, dbn, window)
         rows = quiet & self.known[:, column]
         values = np.minimum(self.values[rows, column], n_values - 1)
         steps = np.bincount(values, minlength=n_values)[:n_values]
         soon_steps = np.bincount(values, weights=soon[rows], minlength=n_values)[:n_values]
-        return reliability(soon_steps, steps), steps
+        return soon_steps.astype(np.int64), steps
 
     def _quiet(self, model, dbn: DBN, window: int) -> tuple[np.ndarray, np.ndarray]:
         """Per row: no E1 within ``window`` steps either side; E2 within the next ``window``."""
