@@ -39,6 +39,7 @@ class Episodes:
     rewards: tuple[float, ...]
     steps: tuple[int, ...]
     successes: int
+    calls: tuple[int, ...] = ()  # per episode, calls of the task action (empty: not counted)
 
     @property
     def mean(self) -> float:
@@ -73,12 +74,29 @@ class EvaluationResult:
     has_task_action: bool
     seed: int
     episode_end: str = "task"  # "moved": the paper's one-stroke episodes (EndWhenMoved)
+    task_calls: tuple[int, ...] = ()
+    """Per episode, how often the frozen agent called the task action (it babbles while no
+    plan of it can start): a success in an episode with no call is babbling's, not the skill's."""
+
+    @property
+    def called_episodes(self) -> int:
+        """Episodes in which the task action was called at least once."""
+        return sum(c > 0 for c in self.task_calls)
+
+    @property
+    def called_successes(self) -> int:
+        """Successful episodes in which the task action was called."""
+        return sum(
+            c > 0 and r > 0 for c, r in zip(self.task_calls, self.rewards, strict=False)
+        )
 
     def to_dict(self) -> dict:
         """A JSON-ready dict."""
         data = asdict(self)
-        for key in ("rewards", "steps", "baseline_rewards"):
+        for key in ("rewards", "steps", "baseline_rewards", "task_calls"):
             data[key] = list(data[key])
+        data["called_episodes"] = self.called_episodes
+        data["called_successes"] = self.called_successes
         return data
 
     @property
@@ -146,14 +164,17 @@ def run_episodes(
     episode_seeds: Sequence[int],
     max_steps: int,
     end: EndWhenMoved | None = None,
+    calls: Callable[[], int] | None = None,
 ) -> Episodes:
     """Run ``policy`` for one episode per seed; ``begin`` is called after each reset.  An
     episode ends on success, after ``max_steps`` steps, or when ``end`` says so (failed; the
-    steps not taken cost nothing, as in the paper)."""
-    rewards, lengths, successes = [], [], 0
+    steps not taken cost nothing, as in the paper).  ``calls()``, if given, counts the task
+    action's calls so far; the episodes record how many each made."""
+    rewards, lengths, successes, made = [], [], 0, []
     for episode_seed in episode_seeds:
         reading = world.reset(seed=int(episode_seed))
         begin()
+        called = calls() if calls is not None else 0
         if end is not None:
             end.begin()
         done_at, length = None, max_steps
@@ -168,7 +189,9 @@ def run_episodes(
         successes += done_at is not None
         rewards.append(episode_reward(done_at, length))
         lengths.append(length)
-    return Episodes(tuple(rewards), tuple(lengths), successes)
+        if calls is not None:
+            made.append(calls() - called)
+    return Episodes(tuple(rewards), tuple(lengths), successes, tuple(made))
 
 
 class Babbler:
@@ -225,8 +248,12 @@ def evaluate(
         baseline = evaluate_babbling(world, episodes, max_steps, seed, agent.params, end)
     frozen = agent.frozen(seed=policy_seed, task=task)
     has_action = frozen.task is not None
-    own = run_episodes(frozen.step, frozen.begin_episode, world, seeds, max_steps, end) \
-        if has_action else baseline
+    if has_action:
+        name = frozen.action(task).name
+        own = run_episodes(frozen.step, frozen.begin_episode, world, seeds, max_steps, end,
+                           lambda: frozen.counters.calls(name))
+    else:
+        own = baseline
     return EvaluationResult(
         step=int(agent.t), episodes=episodes,
         mean_reward=own.mean, stderr=own.stderr, success_rate=own.success_rate,
@@ -234,6 +261,7 @@ def evaluate(
         baseline_mean_reward=baseline.mean, baseline_stderr=baseline.stderr,
         baseline_success_rate=baseline.success_rate, baseline_rewards=baseline.rewards,
         has_task_action=has_action, seed=seed, episode_end=episode_end_name(end),
+        task_calls=own.calls if has_action else (0,) * len(own.rewards),
     )
 
 

@@ -338,6 +338,10 @@ def test_evaluation_on_a_world_whose_bang_is_the_switch():
     result = evaluate(agent, Switch(), episodes=20, max_steps=100, seed=0)
     assert result.has_task_action and result.success_rate >= 0.8
     assert result.mean_reward > result.baseline_mean_reward + 1.0
+    # the skill, not babbling: it was called in every episode, and every success was a call's
+    assert len(result.task_calls) == 20 and min(result.task_calls) >= 1
+    assert result.called_episodes == 20
+    assert result.called_successes == round(result.success_rate * 20)
     assert agent.t == 20_000  # the agent itself did not move on
 
 

@@ -54,6 +54,7 @@ def test_never_achieved_scores_minus_three():
     assert result.mean_reward == pytest.approx(-3.0) and result.stderr == 0.0
     assert result.success_rate == 0.0 and not result.has_task_action
     assert result.baseline_mean_reward == pytest.approx(-3.0)
+    assert result.task_calls == (0, 0, 0, 0) and result.called_episodes == 0
     assert world.steps == 4 * 300  # no task action: the agent's episodes are the baseline
 
 
