@@ -97,8 +97,12 @@ def _summary(loop, snapshot: dict, seconds: float) -> dict:
             for a in structure["actions"] if not a["motor"]
         ],
         "evaluations": [
-            {k: e[k] for k in ("step", "mean_reward", "stderr", "success_rate",
-                               "baseline_mean_reward", "baseline_stderr", "has_task_action")}
+            {**{k: e[k] for k in ("step", "mean_reward", "stderr", "success_rate",
+                                  "baseline_mean_reward", "baseline_stderr", "has_task_action")},
+             # episodes in which qa(bang, 1) was called, and those of them that succeeded
+             # (None in evaluations logged before session 8)
+             "called_episodes": e.get("called_episodes"),
+             "called_successes": e.get("called_successes")}
             for e in loop.evaluations
         ],
     }
@@ -117,9 +121,14 @@ def _print_summary(summary: dict) -> None:
               f"attempts {action['attempts']:5d} plans {len(action['plans'])} "
               f"calls expl {calls.get('exploration', 0)} sub {calls.get('subaction', 0)}")
     for e in summary["evaluations"]:
+        called = ""
+        if e["has_task_action"] and e.get("called_episodes") is not None:
+            called = (f"; qa(bang, 1) called in {e['called_episodes']} episodes, "
+                      f"{e['called_successes']} of them successes")
         print(f"  eval @{e['step']:7d}: {e['mean_reward']:+.3f} ± {e['stderr']:.3f} "
               f"(success {e['success_rate']:.2f}; babbling {e['baseline_mean_reward']:+.3f} ± "
-              f"{e['baseline_stderr']:.3f}){'' if e['has_task_action'] else ' [no qa(bang, 1)]'}")
+              f"{e['baseline_stderr']:.3f}){'' if e['has_task_action'] else ' [no qa(bang, 1)]'}"
+              f"{called}")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -178,6 +178,8 @@ def test_qlap_run_prints_a_json_summary_and_writes_checkpoints(tmp_path, capsys)
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["step"] == 400 and [e["step"] for e in summary["evaluations"]] == [200, 400]
+    # no qa(bang, 1) this early: no episode called it
+    assert [e["called_episodes"] for e in summary["evaluations"]] == [0, 0]
     assert (tmp_path / "step-400.json").exists() and (tmp_path / "runloop.json").exists()
 
 
