@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from qlap.actions import BANG_ACTION
-from qlap.exploration import refresh_babble, start_babble
+from qlap.exploration import Babbler
 from qlap.params import Params
 
 STEP_REWARD = -0.01
@@ -79,6 +79,18 @@ class EvaluationResult:
     plan of it can start): a success in an episode with no call is babbling's, not the skill's."""
 
     @property
+    def paired_difference(self) -> tuple[float, float]:
+        """Mean and standard error over episodes of (reward − the baseline's reward in the
+        same episode): the two policies share each episode's start and babble stream, so an
+        episode in which the task never starts adds 0."""
+        if len(self.rewards) != len(self.baseline_rewards) or not self.rewards:
+            return float("nan"), float("nan")
+        diff = np.subtract(self.rewards, self.baseline_rewards)
+        if len(diff) < 2:
+            return float(diff.mean()), 0.0
+        return float(diff.mean()), float(np.std(diff, ddof=1) / math.sqrt(len(diff)))
+
+    @property
     def called_episodes(self) -> int:
         """Episodes in which the task action was called at least once."""
         return sum(c > 0 for c in self.task_calls)
@@ -97,6 +109,9 @@ class EvaluationResult:
             data[key] = list(data[key])
         data["called_episodes"] = self.called_episodes
         data["called_successes"] = self.called_successes
+        difference, stderr = self.paired_difference
+        data["paired_difference"] = None if math.isnan(difference) else difference
+        data["paired_stderr"] = None if math.isnan(stderr) else stderr
         return data
 
     @property
@@ -159,21 +174,21 @@ def episode_end_name(end: EndWhenMoved | None) -> str:
 
 def run_episodes(
     policy: Callable[[Mapping[str, float]], Mapping[str, float]],
-    begin: Callable[[], None],
+    begin: Callable[[int], None],
     world,
     episode_seeds: Sequence[int],
     max_steps: int,
     end: EndWhenMoved | None = None,
     calls: Callable[[], int] | None = None,
 ) -> Episodes:
-    """Run ``policy`` for one episode per seed; ``begin`` is called after each reset.  An
+    """Run ``policy`` for one episode per seed; ``begin(seed)`` is called after each reset.  An
     episode ends on success, after ``max_steps`` steps, or when ``end`` says so (failed; the
     steps not taken cost nothing, as in the paper).  ``calls()``, if given, counts the task
     action's calls so far; the episodes record how many each made."""
     rewards, lengths, successes, made = [], [], 0, []
     for episode_seed in episode_seeds:
         reading = world.reset(seed=int(episode_seed))
-        begin()
+        begin(int(episode_seed))
         called = calls() if calls is not None else 0
         if end is not None:
             end.begin()
@@ -192,27 +207,6 @@ def run_episodes(
         if calls is not None:
             made.append(calls() - called)
     return Episodes(tuple(rewards), tuple(lengths), successes, tuple(made))
-
-
-class Babbler:
-    """The random baseline: motor babbling as in §8, from its own generator."""
-
-    def __init__(self, motors: Sequence[str], params: Params, seed: int):
-        self.motors = list(motors)
-        self.params = params
-        self.rng = np.random.default_rng(seed)
-        self.t = 0
-        self.babble = None
-
-    def begin(self) -> None:
-        self.babble = None
-
-    def __call__(self, reading: Mapping[str, float]) -> dict[str, float]:
-        self.t += 1
-        if self.babble is None:
-            self.babble = start_babble(self.motors, self.t, self.params, self.rng)
-        refresh_babble(self.babble, self.t, self.params, self.rng)
-        return dict(self.babble.commands)
 
 
 def evaluate_babbling(
@@ -331,7 +325,7 @@ def probe(
         goal_steps, calls, labels = [], [], []
         for episode_seed in seeds:
             reading = world.reset(seed=int(episode_seed))
-            frozen.begin_episode()
+            frozen.begin_episode(int(episode_seed))
             before_calls = frozen.counters.calls(found.name)
             seen: set[str] = set()
             held, reached = None, None

@@ -81,6 +81,40 @@ def start_babble(
     return babble
 
 
+class Babbler:
+    """Motor babbling as in §8 from its own generator, restarted for each evaluation episode:
+    ``begin(episode_seed)`` reseeds it from (``seed``, ``episode_seed``), so two babblers of
+    the same seed give the same commands in the same episode (the evaluation's baseline and
+    a frozen agent babbling while its task cannot start, §9)."""
+
+    def __init__(self, motors: Sequence[str], params: Params, seed: int):
+        self.motors = list(motors)
+        self.params = params
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.t = 0
+        self.babble: Babble | None = None
+
+    def begin(self, episode_seed: int | None = None) -> None:
+        """A new episode (from ``episode_seed``'s stream, if given)."""
+        self.babble = None
+        self.t = 0
+        if episode_seed is not None:
+            self.rng = np.random.default_rng(np.random.SeedSequence([self.seed, int(episode_seed)]))
+
+    def commands(self) -> dict[str, float]:
+        """The next step's motor commands."""
+        self.t += 1
+        if self.babble is None:
+            self.babble = start_babble(self.motors, self.t, self.params, self.rng)
+        refresh_babble(self.babble, self.t, self.params, self.rng)
+        return dict(self.babble.commands)
+
+    def __call__(self, reading) -> dict[str, float]:
+        """A policy: the reading is not looked at."""
+        return self.commands()
+
+
 def choose_action(
     actions: Sequence[Action], params: Params, rng: np.random.Generator
 ) -> Action:

@@ -102,7 +102,10 @@ def _summary(loop, snapshot: dict, seconds: float) -> dict:
              # episodes in which qa(bang, 1) was called, and those of them that succeeded
              # (None in evaluations logged before session 8)
              "called_episodes": e.get("called_episodes"),
-             "called_successes": e.get("called_successes")}
+             "called_successes": e.get("called_successes"),
+             # mean (and standard error) of own minus babbling reward, episode by episode
+             "paired_difference": e.get("paired_difference"),
+             "paired_stderr": e.get("paired_stderr")}
             for e in loop.evaluations
         ],
     }
@@ -125,6 +128,9 @@ def _print_summary(summary: dict) -> None:
         if e["has_task_action"] and e.get("called_episodes") is not None:
             called = (f"; qa(bang, 1) called in {e['called_episodes']} episodes, "
                       f"{e['called_successes']} of them successes")
+        if e["has_task_action"] and e.get("paired_difference") is not None:
+            called += (f"; paired difference {e['paired_difference']:+.3f} ± "
+                       f"{e['paired_stderr']:.3f}")
         print(f"  eval @{e['step']:7d}: {e['mean_reward']:+.3f} ± {e['stderr']:.3f} "
               f"(success {e['success_rate']:.2f}; babbling {e['baseline_mean_reward']:+.3f} ± "
               f"{e['baseline_stderr']:.3f}){'' if e['has_task_action'] else ' [no qa(bang, 1)]'}"

@@ -19,26 +19,27 @@ def checkpoints(tmp_path_factory):
 
 def test_probe_json_of_the_latest_checkpoint(checkpoints, capsys):
     capsys.readouterr()
-    code = main(["probe", str(checkpoints), "--action", "qa(h_x', (0, +∞))", "--episodes", "3",
+    code = main(["probe", str(checkpoints), "--action", "qa(h_x', (0, +∞))", "--episodes", "6",
                  "--steps", "30", "--json"])
     assert code == 0
     data = json.loads(capsys.readouterr().out)
     assert (data["step"], data["action"], data["max_steps"]) == (6000, "qa(h_x', (0, +∞))", 30)
     assert data["checkpoint"].endswith("step-6000")
     assert [p["dbn"] for p in data["plans"]] == ["DBN#0⟨∅ : u_x→(0, +∞) ⇒ h_x'→+⟩"]
-    # the hand is made to move right in every episode, babbling does it in one of the three
-    assert data["goal_steps"] == [7, 12, 1] and data["calls"] == [2, 2, 4]
-    assert data["baseline_goal_steps"] == [None, None, 8]
-    assert data["labels"][2] == ["block fell", "block moved"]
+    # the hand is made to move right in every episode, babbling does it in three of the six
+    # (on the same babble stream: episode 2 starts with the hand moving right in both)
+    assert data["goal_steps"] == [2, 21, 1, 2, 1, 2] and data["calls"] == [4, 5, 1, 15, 10, 3]
+    assert data["baseline_goal_steps"] == [20, None, 1, None, 10, None]
+    assert len(data["labels"]) == len(data["baseline_labels"]) == 6
 
 
 def test_probe_text_names_both_policies(checkpoints, capsys):
     capsys.readouterr()
     assert main(["probe", str(checkpoints / "step-6000.json"), "--action", "qa(h_x', (0, +∞))",
-                 "--episodes", "3", "--steps", "30"]) == 0
+                 "--episodes", "6", "--steps", "30"]) == 0
     out = capsys.readouterr().out
     assert "qa(h_x', (0, +∞)) of the agent at step 6000" in out
-    assert "calling it: goal in 3/3 episodes" in out and "babbling  : goal in 1/3" in out
+    assert "calling it: goal in 6/6 episodes" in out and "babbling  : goal in 3/6" in out
 
 
 @pytest.mark.parametrize(("extra", "message"), [

@@ -139,3 +139,48 @@ def test_one_stroke_rule_is_reported_and_validated():
                     seed=1).episode_end == "task"
     with pytest.raises(ValueError, match="rest_steps must be at least 1, not 0"):
         EndWhenMoved(("e_r",), rest_steps=0)
+
+
+class Logged(Drop):
+    """Drop, recording every motor command it is sent."""
+
+    def __init__(self, fall_at):
+        super().__init__(fall_at)
+        self.sent = []
+
+    def step(self, motors):
+        self.sent.append((motors["u_x"], motors["u_y"]))
+        return super().step(motors)
+
+
+def test_a_frozen_agent_whose_task_cannot_start_babbles_the_baselines_episodes():
+    from qlap.evaluation import run_episodes
+    from qlap.exploration import Babbler
+
+    seeds = [11, 12, 13]
+    baseline_world, agent_world = Logged(None), Logged(None)
+    babbler = Babbler(["u_x", "u_y"], Params(), seed=5)
+    baseline = run_episodes(babbler, babbler.begin, baseline_world, seeds, 40)
+    frozen = Agent(Drop.variables, seed=0).frozen(seed=5, task=None)
+    own = run_episodes(frozen.step, frozen.begin_episode, agent_world, seeds, 40)
+    assert agent_world.sent == baseline_world.sent and len(agent_world.sent) == 3 * 40
+    assert own.rewards == baseline.rewards
+    # each episode has its own stream: the second episode alone gives the same commands
+    alone = Logged(None)
+    babbler.begin(12)
+    for _ in range(40):
+        alone.step(babbler(None))
+    assert alone.sent == baseline_world.sent[40:80]
+    # and another policy seed other commands
+    other = Logged(None)
+    run_episodes(Babbler(["u_x", "u_y"], Params(), seed=6).__call__, lambda s: None, other,
+                 seeds[:1], 40)
+    assert other.sent != baseline_world.sent[:40]
+
+
+def test_paired_difference_is_zero_where_the_agent_only_babbles():
+    world = Drop(None)
+    result = evaluate(Agent(Drop.variables, seed=0), world, episodes=3, max_steps=10, seed=3)
+    assert result.paired_difference == (0.0, 0.0)
+    data = result.to_dict()
+    assert data["paired_difference"] == 0.0 and data["paired_stderr"] == 0.0
