@@ -9,8 +9,11 @@ an :class:`EndWhenMoved` rule (the paper's "each episode lasted for 300 timestep
 block was moved"), also once the block has moved and come to rest again without falling: one
 stroke per episode.
 
-The frozen agent calls ``qa(bang, 1)`` again and again; where it has no such action it babbles,
-which is also the random baseline reported beside it.  The baseline depends on the seed only,
+The frozen agent calls ``qa(bang, 1)`` again and again; where it has no such action, or while
+none of its plans can start, it babbles, which is also the random baseline reported beside it.
+Both babble from the same stream in each episode (:class:`qlap.exploration.Babbler`), so an
+episode in which the task never starts is the baseline's, and ``paired_difference`` measures
+the skill alone.  The baseline depends on the seed only,
 not on the agent, so a caller evaluating the same agent lineage repeatedly may pass the previous
 result's baseline back in (``baseline=``) instead of paying for it again.
 """
