@@ -50,7 +50,8 @@ SCHEMA: dict[str, dict[str, Any]] = {
         "columns": {
             "run_id": int, "step": int, "mean_reward": float, "stderr": float,
             "success_rate": float, "baseline_mean_reward": float, "baseline_stderr": float,
-            "episodes": int,
+            "episodes": int, "called_episodes": int, "paired_difference": float,
+            "paired_stderr": float,
         },
         "pk": ("run_id", "step"),
     },
@@ -206,6 +207,8 @@ def _text(value: Any) -> str | None:
 
 def evaluation_row(run_id: int, step: int, result: Any) -> dict[str, Any]:
     """One ``evaluations`` row from an ``EvaluationResult`` (or a mapping with its fields)."""
+    if not isinstance(result, Mapping) and hasattr(result, "to_dict"):
+        result = result.to_dict()  # its derived fields (called_episodes, paired_difference)
     get = result.get if isinstance(result, Mapping) else lambda name: getattr(result, name, None)
     rewards = get("rewards")
     episodes = get("episodes")
@@ -216,6 +219,9 @@ def evaluation_row(run_id: int, step: int, result: Any) -> dict[str, Any]:
         "stderr": get("stderr"), "success_rate": get("success_rate"),
         "baseline_mean_reward": get("baseline_mean_reward"),
         "baseline_stderr": get("baseline_stderr"), "episodes": episodes,
+        # session 8 on: episodes that called qa(bang, 1), own − babbling reward by episode
+        "called_episodes": get("called_episodes"),
+        "paired_difference": get("paired_difference"), "paired_stderr": get("paired_stderr"),
     }
 
 

@@ -104,7 +104,8 @@ def test_evaluations_changes_and_structure(log):
     (evaluation,) = runlog.rows_of(log.db, "evaluations", run_id)
     assert evaluation == {"run_id": run_id, "step": 10_000, "mean_reward": -1.5, "stderr": 0.2,
                           "success_rate": 0.1, "baseline_mean_reward": -2.9,
-                          "baseline_stderr": 0.05, "episodes": 100}
+                          "baseline_stderr": 0.05, "episodes": 100, "called_episodes": None,
+                          "paired_difference": None, "paired_stderr": None}
     (landmark,) = runlog.rows_of(log.db, "landmark_changes", run_id)
     assert (landmark["variable"], landmark["value"], landmark["change"]) == ("x_rl", 0.0, "added")
     (action,) = runlog.rows_of(log.db, "action_changes", run_id)
@@ -178,3 +179,19 @@ def test_a_log_from_an_older_schema_gains_the_new_columns(tmp_path):
     old.close()
     database = runlog.connect(tmp_path / "qlap.db")
     assert "bang_action" in database["metrics"].columns_dict
+
+
+def test_an_evaluation_result_logs_its_paired_difference(log):
+    from qlap.evaluation import EvaluationResult
+
+    run_id = log.create_run({"steps": 10})
+    result = EvaluationResult(
+        step=20_000, episodes=2, mean_reward=4.0, stderr=6.0, success_rate=0.5,
+        rewards=(9.0, -1.0), steps=(100, 100), baseline_mean_reward=-1.0, baseline_stderr=0.0,
+        baseline_success_rate=0.0, baseline_rewards=(-1.0, -1.0), has_task_action=True, seed=0,
+        task_calls=(3, 0))
+    log.log_evaluation(run_id, 20_000, result)
+    log.flush()
+    (row,) = runlog.rows_of(log.db, "evaluations", run_id)
+    assert (row["called_episodes"], row["paired_difference"], row["paired_stderr"]) == (
+        1, 5.0, 5.0)
