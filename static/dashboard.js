@@ -417,6 +417,15 @@ function bangCalls(row) {
   return row.bang_action ? row.bang_calls : null;
 }
 
+function evaluationNote(row) {
+  // Whether the skill itself ran: babbling episodes are the baseline's (paired evaluation).
+  if (row.called_episodes === null || row.called_episodes === undefined) return "";
+  const paired = row.paired_difference === null || row.paired_difference === undefined ? ""
+    : `; own − random by episode ${row.paired_difference.toFixed(2)} ± ` +
+      `${(row.paired_stderr || 0).toFixed(2)}`;
+  return `qa(bang, 1) called in ${row.called_episodes} of ${row.episodes} episodes${paired}`;
+}
+
 function drawRewards() {
   const traces = [];
   overlayIds().forEach((runId, index) => {
@@ -427,6 +436,7 @@ function drawRewards() {
       x: steps, y: rows.map((row) => row.mean_reward), name: runName(runId), mode: "lines+markers",
       line: { color: colour }, error_y: { type: "data", array: rows.map((row) => row.stderr || 0),
         visible: true },
+      text: rows.map(evaluationNote), hovertemplate: "step %{x}: %{y:.2f}<br>%{text}<extra></extra>",
     });
     traces.push({
       x: steps, y: rows.map((row) => row.baseline_mean_reward), name: `${runName(runId)} random`,

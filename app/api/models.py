@@ -116,6 +116,11 @@ class Evaluation(BaseModel):
     baseline_mean_reward: float | None = None
     baseline_stderr: float | None = None
     episodes: int | None = None
+    called_episodes: int | None = Field(
+        None, description="episodes in which qa(bang, 1) was called (null before session 8)")
+    paired_difference: float | None = Field(
+        None, description="mean over episodes of own minus babbling reward in the same episode")
+    paired_stderr: float | None = Field(None, description="its standard error")
 
 
 class LandmarkChange(BaseModel):

@@ -180,6 +180,8 @@ def test_stop_during_an_evaluation_answers_202_stopping_then_stops(client, wait_
     evaluations = client.get(f"/api/runs/{run['id']}/evaluations").json()
     assert [e["step"] for e in evaluations] == [200]
     assert evaluations[0]["episodes"] == 150
+    # no qa(bang, 1) at step 200: no episode called it, and the agent's episodes are babbling's
+    assert (evaluations[0]["called_episodes"], evaluations[0]["paired_difference"]) == (0, 0.0)
 
 
 def test_a_run_going_in_another_process_cannot_be_stopped_or_deleted_here(client, app_settings):

@@ -93,6 +93,12 @@ def test_dashboard_starts_a_run_and_shows_it_live(server, launch_chromium):
             zoom = page.evaluate("document.getElementById('chart-dbns').layout.xaxis.range")
             assert zoom == [0, 1234], "a redraw lost the user's zoom"
             page.evaluate("Plotly.relayout('chart-dbns', {'xaxis.autorange': true})")
+            # the reward chart's hover says whether the skill itself ran (paired evaluation)
+            note = page.evaluate("evaluationNote({called_episodes: 3, episodes: 100, "
+                                 "paired_difference: 0.5, paired_stderr: 0.25})")
+            assert note == ("qa(bang, 1) called in 3 of 100 episodes; "
+                            "own − random by episode 0.50 ± 0.25")
+            assert page.evaluate("evaluationNote({episodes: 100})") == ""
             page.screenshot(path=str(SCREENSHOT_DIR / "dashboard.png"), full_page=True)
 
             page.click("#runs tbody tr.selected button[data-action=stop]")
