@@ -101,14 +101,14 @@ def test_crossing_that_predicts_an_event_gives_an_event_landmark():
     assert model.learn_landmarks(6000).added == []  # every event is explained now
 
 
-def _threshold_model(restarts):
-    """A model of the threshold world whose DBN ``motor up ⇒ light on`` has context ``x``
-    (landmark 2), ready for a landmark at 3 on ``x``."""
+def _threshold_model(restarts, threshold=2.0):
+    """A model of the threshold world (the light follows the motor above ``threshold``) whose
+    DBN ``motor up ⇒ light on`` has context ``x`` (landmark 2), ready for a landmark at 3."""
     model = Model(THRESHOLD_SPECS, Params(landmark_restarts=restarts))
     model.add_landmark("x", 2.0)
-    drive(model, threshold_world(2000, seed=0))
+    drive(model, threshold_world(2000, seed=0, threshold=threshold))
     model.learn_dbns(2000)
-    drive(model, threshold_world(4000, seed=1), start=2001)
+    drive(model, threshold_world(4000, seed=1, threshold=threshold), start=2001)
     model.grow_contexts(6000)
     model.learn_dbns(6000)
     return model, model.dbn_for(MOTOR_UP, LIGHT_ON)
@@ -224,20 +224,9 @@ def test_history_ring_buffer_is_bounded_and_in_time_order():
     assert len(history.events) == 4
 
 
-def _contexted_above_three(restarts):
-    """The light follows the motor above x = 3, but x's only landmark is at 2: the DBN
-    ``motor up ⇒ light on`` with context ``x``."""
-    model = Model(THRESHOLD_SPECS, Params(landmark_restarts=restarts))
-    model.add_landmark("x", 2.0)
-    drive(model, threshold_world(2000, seed=0, threshold=3.0))
-    model.learn_dbns(2000)
-    drive(model, threshold_world(4000, seed=1, threshold=3.0), start=2001)
-    model.grow_contexts(6000)
-    return model, model.dbn_for(MOTOR_UP, LIGHT_ON)
-
-
 def test_landmark_split_recounts_the_split_values_buffered_trials_when_asked():
-    model, dbn = _contexted_above_three("recount")
+    # the light follows the motor above x = 3, but x's only landmark is at 2
+    model, dbn = _threshold_model("recount", threshold=3.0)
     assert dbn.context == ("x",)
     table = dbn.table()
     assert sorted(table) == [(0,), (2,)] and 0.3 < dbn.rel((2,)) < 0.7
@@ -255,6 +244,6 @@ def test_landmark_split_recounts_the_split_values_buffered_trials_when_asked():
     assert again[(2,)] == after[(2,)] and set(again) == {(0,), (2,), (4,), (6,)}
     assert again[(4,)][1] + again[(6,)][1] == after[(4,)][1]
     # with "interval" the split value's cells are forgotten instead
-    model, dbn = _contexted_above_three("interval")
+    model, dbn = _threshold_model("interval", threshold=3.0)
     model.add_landmark("x", 3.0)
     assert set(dbn.table()) == {(0,)}
