@@ -93,11 +93,28 @@ def test_plan_record_by_starting_state_and_never_reliable():
     plan.record(False, params, (0,))
     assert plan.never_reliable(10, 0.05)      # 1/21 is
     plan.record(True, params, (1,))
-    assert plan.never_reliable(10, 0.05)      # state (1,) has too few attempts to count
+    # state (1,) has too few attempts to count, but 1 of 20 over the plan's life is 2/22
+    assert not plan.never_reliable(10, 0.05)
     assert plan.record_by_state == {(0,): [0, 19], (1,): [1, 1]}
     assert Plan.from_dict(plan.to_dict()).record_by_state == plan.record_by_state
     plan.reset(("y",))
     assert plan.record_by_state == {}
+
+
+def test_a_plan_that_works_elsewhere_is_not_never_reliable_on_one_value():
+    params = Params()
+    plan = _plan()
+    for _ in range(30):
+        plan.record(True, params, (1,))
+    plan.reset(("y",))                       # a new context: the record by value starts over
+    for _ in range(22):
+        plan.record(False, params, (0,))     # 0 of 22 where it cannot work (a reach limit)
+    assert plan.record_by_state == {(0,): [0, 22]}
+    assert (plan.successes, plan.attempts) == (30, 52)
+    assert not plan.never_reliable(10, 0.05)  # 31/54 over its life
+    for _ in range(600):
+        plan.record(False, params, (0,))
+    assert plan.never_reliable(10, 0.05)      # 31/654 < 0.05
 
 
 def test_q_start_takes_setup_values_for_context_subactions_on_first_visit_only():
