@@ -11,6 +11,7 @@ losing its last plan, plans whose antecedent action is gone) to :class:`qlap.age
     CPT, and the plan's own record of successes by the context value it was started in.  The
     second catches plans whose DBN is reliable only in a context value the plan cannot reach
     (seen: ``⟨z_f' : y_tb'→+ ⇒ e_t'→−⟩``, reliable while a new block settles, 0 of 95 as a plan).
+    With ``min_plan_success`` [ours] a plan whose whole record is below that floor goes as well.
 """
 
 from __future__ import annotations
@@ -62,11 +63,21 @@ def unreliable_plans(
         dbn = dbns.get(plan_id)
         if action is None or dbn is None or action.status(params) == CLOSED:
             continue
-        if never_reliable(dbn, params) or plan.never_reliable(
-            params.min_context_count, params.min_plan_reliability
+        if (
+            never_reliable(dbn, params)
+            or plan.never_reliable(params.min_context_count, params.min_plan_reliability)
+            or rarely_succeeds(plan, params)
         ):
             doomed.append(plan_id)
     return doomed
+
+
+def rarely_succeeds(plan: Plan, params: Params) -> bool:
+    """Rule (c) with ``min_plan_success`` [ours]: the plan's whole record, over at least
+    ``min_plan_success_attempts`` attempts, is below ``min_plan_success``."""
+    if params.min_plan_success <= 0.0 or plan.attempts < params.min_plan_success_attempts:
+        return False
+    return (plan.successes + 1) / (plan.attempts + 2) < params.min_plan_success
 
 
 def never_reliable(dbn: DBN, params: Params) -> bool:

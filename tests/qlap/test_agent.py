@@ -296,6 +296,25 @@ def test_a_plan_never_reliable_is_deleted_with_its_dbn_and_what_depends_on_it():
     assert agent.deletions["unreliable"] == 1 and agent.deletions["cascade"] == 1
 
 
+def test_min_plan_success_deletes_a_plan_that_rarely_succeeds_and_retires_its_pair():
+    for floor, kept in ((0.0, True), (0.1, False)):
+        agent = Agent(Line.variables, replace(FAST, min_plan_success=floor), seed=0)
+        light_on = Event("light", 1.0, 1.0)
+        good = _deterministic_dbn(agent, U_PLUS, X_UP, 19, 20)
+        weak = _deterministic_dbn(agent, U_PLUS, light_on, 18, 20)  # reliable as a DBN
+        agent._make_plans(0)
+        plan = agent.plans[weak.id]
+        for i in range(40):
+            plan.record(i < 2, agent.params)                  # 2 of 40 as a plan: 3/42 < 0.1
+        for _ in range(19):
+            agent.plans[good.id].record(False, agent.params)  # 19 attempts: not judged yet
+        agent._delete(agent.t)
+        assert (weak.id in agent.plans) is kept
+        assert good.id in agent.plans
+        assert agent.deletions["unreliable"] == (0 if kept else 1)
+        assert ((U_PLUS, light_on) in agent.model.retired) is not kept
+
+
 def test_a_closed_action_deletes_the_other_dbns_predicting_its_event():
     agent = Agent(Line.variables, FAST, seed=0)
     motor = _deterministic_dbn(agent, U_PLUS, X_UP, 19, 20)
