@@ -83,6 +83,18 @@ class Replay:
         before = np.concatenate([[True], holds[:-1] | ~known[:-1]])
         return np.flatnonzero(holds & ~before)
 
+    def longest_run(self, model, name: str, index: int) -> int:
+        """The most steps in a row, over the history, that variable ``name`` held the value
+        ``index`` (``Params.persistent_contexts``)."""
+        column = model.column.get(name)
+        if column is None:
+            return 0
+        held = (self.values[:, column] == index) & self.known[:, column]
+        if not held.any():
+            return 0
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], held.astype(np.int8), [0]])))
+        return int((edges[1::2] - edges[0::2]).max())
+
     def spontaneous_rate(
         self, model, dbn: DBN, value: tuple[int, ...], window: int
     ) -> tuple[float, int]:

@@ -437,6 +437,28 @@ def test_a_dbn_reliable_only_while_already_moving_is_no_plan_until_that_can_be_d
     assert not agent._reachable_context(few)  # 9 trials: below min_context_count
 
 
+def test_persistent_contexts_need_a_value_that_lasts_or_can_be_brought_about():
+    from qlap.actions import Action
+    from tests.qlap.test_landmarks import drive
+    from tests.qlap.test_replay import _pulses
+
+    high = Event("x", 2.0, math.inf)
+    for runs, lasting in (([3, 2, 6, 4] * 5, False), ([3, 2, 12, 4], True)):
+        agent = Agent(Line.variables, replace(FAST, persistent_contexts=True), seed=0)
+        agent.model.add_landmark("x", 2.0, t=0)
+        drive(agent.model, _pulses(runs))
+        index = agent.model.variables["x"].index_of(2.0, math.inf)
+        while_high = _FakeDBN(("x",), {(index,): (19, 20)})
+        assert agent._reachable_context(while_high) is lasting  # held 6 < 10 or 12 >= 10 steps
+        plain = Agent(Line.variables, FAST, seed=0)
+        plain.model.add_landmark("x", 2.0, t=0)
+        assert plain._reachable_context(while_high)  # the variant off: magnitudes always pass
+    agent.actions[high] = Action(high, motor=False, attempts=10, success_rate=0.6)
+    briefly = _FakeDBN(("x",), {(index,): (19, 20)})
+    agent.params = replace(agent.params, soon_window=50)  # now no run is long enough...
+    assert agent._reachable_context(briefly)  # ...but qa(x, (2, +∞)) is reliably achievable
+
+
 def test_follow_through_holds_the_motors_after_an_exploration_action_completes():
     agent = Agent(Line.variables, replace(FAST, follow_through_steps=3), seed=5)
     world = Line()

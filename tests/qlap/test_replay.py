@@ -131,3 +131,23 @@ def test_spontaneous_rate_is_how_often_the_effect_comes_without_the_cause_nearby
     # the lamp never lights without u's onset 3 steps before it
     lamp = model._create_dbn(U_UP, LAMP, 2000)
     assert replay.spontaneous_rate(model, lamp, (), 10) == (1 / 952, 950)
+
+
+def _pulses(runs):
+    """x above 2 for each run's length, then below for 5 steps; the motor idle."""
+    for length in runs:
+        for _ in range(length):
+            yield {"x": 3.0, "light": 0.0}, {"u": 0.0}
+        for _ in range(5):
+            yield {"x": 1.0, "light": 0.0}, {"u": 0.0}
+
+
+def test_longest_run_is_the_most_steps_in_a_row_a_value_held():
+    model = drive(_model(), _pulses([3, 2, 12, 4]))
+    replay = Replay.of(model)
+    high = model.variables["x"].index_of(2.0, math.inf)
+    low = model.variables["x"].index_of(-math.inf, 2.0)
+    assert replay.longest_run(model, "x", high) == 12
+    assert replay.longest_run(model, "x", low) == 5
+    assert replay.longest_run(model, "x", model.variables["x"].index_of(2.0, 2.0)) == 0
+    assert replay.longest_run(model, "nothing", 0) == 0
