@@ -459,6 +459,26 @@ def test_persistent_contexts_need_a_value_that_lasts_or_can_be_brought_about():
     assert agent._reachable_context(briefly)  # ...but qa(x, (2, +∞)) is reliably achievable
 
 
+def test_persistent_contexts_find_plans_whose_best_context_value_does_not_last():
+    from qlap.actions import Action
+    from qlap.options import Plan
+    from tests.qlap.test_landmarks import drive
+    from tests.qlap.test_replay import _pulses
+
+    light_on = Event("light", 1.0, 1.0)
+    for runs, doomed in (([3, 2, 6, 4] * 5, [99]), ([3, 2, 12, 4], [])):
+        agent = Agent(Line.variables, replace(FAST, persistent_contexts=True), seed=0)
+        agent.model.add_landmark("x", 2.0, t=0)
+        drive(agent.model, _pulses(runs))
+        high = agent.model.variables["x"].index_of(2.0, math.inf)
+        low = agent.model.variables["x"].index_of(-math.inf, 2.0)
+        # its context grew after it became a plan: best while x is high, rare below
+        agent.model.dbns[99] = _FakeDBN(("x",), {(high,): (19, 20), (low,): (1, 20)})
+        agent.plans[99] = Plan(99, light_on, U_PLUS, ("x",))
+        agent.actions[light_on] = Action(light_on, motor=False, plans=[99])
+        assert agent._unreachable_plans() == doomed  # x high held 6 < 10 steps, or 12
+
+
 def test_follow_through_holds_the_motors_after_an_exploration_action_completes():
     agent = Agent(Line.variables, replace(FAST, follow_through_steps=3), seed=5)
     world = Line()
