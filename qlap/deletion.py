@@ -16,7 +16,7 @@ losing its last plan, plans whose antecedent action is gone) to :class:`qlap.age
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 
 from qlap.actions import CLOSED, Action
 from qlap.dbn import DBN
@@ -58,11 +58,7 @@ def unreliable_plans(
 ) -> list[int]:
     """Rule (c): plans of non-closed actions below ``min_plan_reliability`` everywhere."""
     doomed = []
-    for plan_id, plan in plans.items():
-        action = actions.get(plan.goal)
-        dbn = dbns.get(plan_id)
-        if action is None or dbn is None or action.status(params) == CLOSED:
-            continue
+    for plan_id, plan, dbn in judged_plans(dbns, plans, actions, params):
         if (
             never_reliable(dbn, params)
             or plan.never_reliable(params.min_context_count, params.min_plan_reliability)
@@ -70,6 +66,20 @@ def unreliable_plans(
         ):
             doomed.append(plan_id)
     return doomed
+
+
+def judged_plans(
+    dbns: Mapping[int, DBN],
+    plans: Mapping[int, Plan],
+    actions: Mapping[Event, Action],
+    params: Params,
+) -> Iterator[tuple[int, Plan, DBN]]:
+    """``(id, plan, DBN)`` of the plans rule (c) judges: those of actions that are not closed."""
+    for plan_id, plan in plans.items():
+        action = actions.get(plan.goal)
+        dbn = dbns.get(plan_id)
+        if action is not None and dbn is not None and action.status(params) != CLOSED:
+            yield plan_id, plan, dbn
 
 
 def rarely_succeeds(plan: Plan, params: Params) -> bool:
