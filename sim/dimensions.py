@@ -52,6 +52,13 @@ REACH_X = (-6.5, 6.5)
 REACH_Y = (-2.0, 6.0)
 """Range of the hand's centre in y: past the far edge, so it can push a block off it."""
 
+SENSOR_DECIMALS = 3
+"""The sensors resolve 10⁻³ units (0.1 mm): every continuous reading is rounded to this many
+decimals.  Finer differences are the physics solver's, not the world's: a block resting on the
+table reads 6.99998 to 6.99999 (it sinks into the table by the solver's contact slop), a pushed one
+6.9998, and without rounding the agent learned landmarks on ``z_f`` inside that band (seen in 11 of
+20 agents of a study), so "below the table" took in resting blocks."""
+
 BANG_HEIGHT = 0.05
 """``bang`` is true while the block's lowest point is below this height [paper]."""
 

@@ -4,7 +4,8 @@ One PyBullet client per :class:`World` (``p.DIRECT``, no global state).  Each :m
 applies the motor commands ``u_x, u_y ∈ [−1, 1]`` as target velocities of the hand's two
 prismatic joints (``HAND_MAX_SPEED`` units/s at 1), advances 0.05 s of simulated time in
 ``substeps`` physics substeps (one ``stepSimulation`` call), and returns the readings of the
-visible variables (:mod:`sim.variables`).
+visible variables (:mod:`sim.variables`), each continuous one rounded to the sensors' resolution
+(``SENSOR_DECIMALS``, 10⁻³ units).
 
 Block life cycle [paper]: a block on the floor (``bang``) is replaced at the start of the next
 step, so ``bang`` is seen for exactly one step; a block out of the hand's reach without touching
@@ -50,6 +51,7 @@ from sim.dimensions import (
     OUT_OF_REACH_STEPS,
     REACH_X,
     REACH_Y,
+    SENSOR_DECIMALS,
     STEP_SECONDS,
 )
 from sim.geometry import QuaternionXYZW, Vector3, box_extent, relations
@@ -297,16 +299,16 @@ class World:
         reading = {
             "u_x": self._command[0],
             "u_y": self._command[1],
-            "h_x": hand_x,
-            "h_y": hand_y,
-            "x_rl": x_rl,
-            "x_lr": x_lr,
-            "y_tb": y_tb,
-            "z_f": z_f,
+            "h_x": round(hand_x, SENSOR_DECIMALS),
+            "h_y": round(hand_y, SENSOR_DECIMALS),
+            "x_rl": round(x_rl, SENSOR_DECIMALS),
+            "x_lr": round(x_lr, SENSOR_DECIMALS),
+            "y_tb": round(y_tb, SENSOR_DECIMALS),
+            "z_f": round(z_f, SENSOR_DECIMALS),
             "bang": 1.0 if bang else 0.0,
-            "e_l": e_l,
-            "e_r": e_r,
-            "e_t": e_t,
+            "e_l": round(e_l, SENSOR_DECIMALS),
+            "e_r": round(e_r, SENSOR_DECIMALS),
+            "e_t": round(e_t, SENSOR_DECIMALS),
         }
         if self._all_visible:
             return reading

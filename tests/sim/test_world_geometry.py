@@ -54,9 +54,12 @@ def test_readings_equal_the_geometry_of_the_poses_while_babbling() -> None:
                 continue
             position, orientation = world.block_pose()
             corners = _corners(position, orientation, (world.block_length, 1.0, 1.0))
-            expected = _expected(reading["h_x"], reading["h_y"], corners)
-            assert {n: reading[n] for n in expected} == pytest.approx(expected, abs=1e-9)
-            assert (reading["h_x"], reading["h_y"]) == world.hand_position()
+            expected = _expected(*world.hand_position(), corners)
+            # the sensors resolve 10⁻³ units (SENSOR_DECIMALS): readings are rounded to it
+            assert {n: reading[n] for n in expected} == pytest.approx(expected, abs=5.0001e-4)
+            assert all(reading[n] == round(reading[n], 3) for n in expected)
+            hand = world.hand_position()
+            assert (reading["h_x"], reading["h_y"]) == (round(hand[0], 3), round(hand[1], 3))
             checked += 1
             tipped += abs(orientation[3]) < 0.999
         assert world.blocks_replaced >= 1
@@ -85,3 +88,12 @@ def test_moving_the_hand_right_raises_x_rl_and_x_lr_by_as_much(hand_x, shift) ->
     assert after[0] - before[0] == pytest.approx(shift)
     assert after[1] - before[1] == pytest.approx(shift)
     assert after[2:] == before[2:]
+
+
+def test_a_resting_block_reads_the_table_height_exactly() -> None:
+    """The solver sinks a resting block by 1-2 · 10⁻⁵ units; the sensors do not resolve that."""
+    with World(seed=3) as world:
+        world.reset()
+        heights = {world.step((0.0, 0.0))["z_f"] for _ in range(50)}
+        assert world.block_pose()[0][2] - 0.5 < 7.0  # the raw bottom is inside the table
+    assert heights == {7.0}

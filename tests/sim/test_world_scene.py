@@ -30,7 +30,7 @@ def test_poses_follow_the_world_and_agree_with_the_scene() -> None:
             reading = world.step((0.6, 0.2))
         poses = world.poses()
         hand_position, hand_orientation = poses["hand"]
-        assert hand_position == pytest.approx((reading["h_x"], reading["h_y"], 7.5))
+        assert hand_position == pytest.approx((reading["h_x"], reading["h_y"], 7.5), abs=5.0001e-4)
         assert hand_orientation == (0.0, 0.0, 0.0, 1.0)
         assert poses["block"] == world.block_pose()
         scene = {b.name: (b.position, b.orientation_xyzw) for b in world.scene()}
