@@ -175,6 +175,26 @@ def episode_end_name(end: EndWhenMoved | None) -> str:
     return "task" if end is None else end.name
 
 
+def play_episode(
+    world,
+    episode_seed: int,
+    begin: Callable[[int], None],
+    policy: Callable[[Mapping[str, float]], Mapping[str, float]],
+    max_steps: int,
+    stop: Callable[[int, Mapping[str, float], Mapping[str, float]], bool] | None = None,
+) -> int:
+    """One episode: reset ``world`` with ``episode_seed``, call ``begin(episode_seed)``, then
+    step it with ``policy`` for at most ``max_steps`` steps; ``stop(n, before, after)`` after
+    step ``n`` may end it early.  Returns the steps taken."""
+    reading = world.reset(seed=episode_seed)
+    begin(episode_seed)
+    for n in range(1, max_steps + 1):
+        before, reading = reading, world.step(policy(reading))
+        if stop is not None and stop(n, before, reading):
+            return n
+    return max_steps
+
+
 def run_episodes(
     policy: Callable[[Mapping[str, float]], Mapping[str, float]],
     begin: Callable[[int], None],
@@ -190,25 +210,27 @@ def run_episodes(
     action's calls so far; the episodes record how many each made."""
     rewards, lengths, successes, made = [], [], 0, []
     for episode_seed in episode_seeds:
-        reading = world.reset(seed=int(episode_seed))
-        begin(int(episode_seed))
-        called = calls() if calls is not None else 0
-        if end is not None:
-            end.begin()
-        done_at, length = None, max_steps
-        for n in range(1, max_steps + 1):
-            before, reading = reading, world.step(policy(reading))
-            if task_done(reading):
-                done_at = length = n
-                break
-            if end is not None and end(before, reading):
-                length = n
-                break
-        successes += done_at is not None
-        rewards.append(episode_reward(done_at, length))
+        called, done_at = [], []
+
+        def start(seed: int) -> None:
+            begin(seed)
+            called.append(calls() if calls is not None else 0)
+            if end is not None:
+                end.begin()
+
+        def stop(n: int, before: Mapping[str, float], after: Mapping[str, float]) -> bool:
+            if task_done(after):
+                done_at.append(n)
+                return True
+            return end is not None and end(before, after)
+
+        length = play_episode(world, int(episode_seed), start, policy, max_steps, stop)
+        success = done_at[0] if done_at else None
+        successes += success is not None
+        rewards.append(episode_reward(success, length))
         lengths.append(length)
         if calls is not None:
-            made.append(calls() - called)
+            made.append(calls() - called[0])
     return Episodes(tuple(rewards), tuple(lengths), successes, tuple(made))
 
 
@@ -301,6 +323,24 @@ class ProbeResult:
         return data
 
 
+class _GoalOnset:
+    """A frozen agent's policy that notes the first step (0-based, by the reading the agent
+    sensed) at which ``goal`` starts to hold after not holding."""
+
+    def __init__(self, frozen, goal) -> None:
+        self.frozen, self.goal = frozen, goal
+        self.n, self.held, self.reached = 0, None, None
+
+    def step(self, reading: Mapping[str, float]) -> Mapping[str, float]:
+        motors = self.frozen.step(reading)  # senses the reading of step n
+        holds = self.frozen.model.holds(self.goal)
+        if self.reached is None and holds and self.held is False:
+            self.reached = self.n
+        self.held = holds
+        self.n += 1
+        return motors
+
+
 def probe(
     agent,
     world,
@@ -327,23 +367,21 @@ def probe(
     def run(frozen) -> tuple[list[int | None], list[int], list[tuple[str, ...]]]:
         goal_steps, calls, labels = [], [], []
         for episode_seed in seeds:
-            reading = world.reset(seed=int(episode_seed))
-            frozen.begin_episode(int(episode_seed))
-            before_calls = frozen.counters.calls(found.name)
-            seen: set[str] = set()
-            held, reached = None, None
-            for n in range(1, max_steps + 1):
-                motors = frozen.step(reading)  # senses the reading of step n - 1
-                holds = frozen.model.holds(goal)
-                if reached is None and holds and held is False:
-                    reached = n - 1
-                held = holds
-                after = world.step(motors)
+            called, seen = [], set()
+            goal_at = _GoalOnset(frozen, goal)
+
+            def start(seed: int) -> None:
+                frozen.begin_episode(seed)
+                called.append(frozen.counters.calls(found.name))
+
+            def look(n: int, before: Mapping[str, float], after: Mapping[str, float]) -> bool:
                 if watch is not None:
-                    seen.update(watch(reading, after))
-                reading = after
-            goal_steps.append(reached)
-            calls.append(frozen.counters.calls(found.name) - before_calls)
+                    seen.update(watch(before, after))
+                return False
+
+            play_episode(world, int(episode_seed), start, goal_at.step, max_steps, look)
+            goal_steps.append(goal_at.reached)
+            calls.append(frozen.counters.calls(found.name) - called[0])
             labels.append(tuple(sorted(seen)))
         return goal_steps, calls, labels
 
