@@ -209,28 +209,27 @@ def run_episodes(
     steps not taken cost nothing, as in the paper).  ``calls()``, if given, counts the task
     action's calls so far; the episodes record how many each made."""
     rewards, lengths, successes, made = [], [], 0, []
+    episode = {"called": 0, "done_at": None}  # this episode's
+
+    def start(seed: int) -> None:
+        begin(seed)
+        episode.update(called=calls() if calls is not None else 0, done_at=None)
+        if end is not None:
+            end.begin()
+
+    def stop(n: int, before: Mapping[str, float], after: Mapping[str, float]) -> bool:
+        if task_done(after):
+            episode["done_at"] = n
+            return True
+        return end is not None and end(before, after)
+
     for episode_seed in episode_seeds:
-        called, done_at = [], []
-
-        def start(seed: int) -> None:
-            begin(seed)
-            called.append(calls() if calls is not None else 0)
-            if end is not None:
-                end.begin()
-
-        def stop(n: int, before: Mapping[str, float], after: Mapping[str, float]) -> bool:
-            if task_done(after):
-                done_at.append(n)
-                return True
-            return end is not None and end(before, after)
-
         length = play_episode(world, int(episode_seed), start, policy, max_steps, stop)
-        success = done_at[0] if done_at else None
-        successes += success is not None
-        rewards.append(episode_reward(success, length))
+        successes += episode["done_at"] is not None
+        rewards.append(episode_reward(episode["done_at"], length))
         lengths.append(length)
         if calls is not None:
-            made.append(calls() - called[0])
+            made.append(calls() - episode["called"])
     return Episodes(tuple(rewards), tuple(lengths), successes, tuple(made))
 
 
@@ -329,6 +328,10 @@ class _GoalOnset:
 
     def __init__(self, frozen, goal) -> None:
         self.frozen, self.goal = frozen, goal
+        self.begin()
+
+    def begin(self) -> None:
+        """A new episode."""
         self.n, self.held, self.reached = 0, None, None
 
     def step(self, reading: Mapping[str, float]) -> Mapping[str, float]:
@@ -366,21 +369,22 @@ def probe(
 
     def run(frozen) -> tuple[list[int | None], list[int], list[tuple[str, ...]]]:
         goal_steps, calls, labels = [], [], []
+        onset, seen, called = _GoalOnset(frozen, goal), set(), [0]
+
+        def start(seed: int) -> None:
+            frozen.begin_episode(seed)
+            onset.begin()
+            seen.clear()
+            called[0] = frozen.counters.calls(found.name)
+
+        def look(n: int, before: Mapping[str, float], after: Mapping[str, float]) -> bool:
+            if watch is not None:
+                seen.update(watch(before, after))
+            return False
+
         for episode_seed in seeds:
-            called, seen = [], set()
-            goal_at = _GoalOnset(frozen, goal)
-
-            def start(seed: int) -> None:
-                frozen.begin_episode(seed)
-                called.append(frozen.counters.calls(found.name))
-
-            def look(n: int, before: Mapping[str, float], after: Mapping[str, float]) -> bool:
-                if watch is not None:
-                    seen.update(watch(before, after))
-                return False
-
-            play_episode(world, int(episode_seed), start, goal_at.step, max_steps, look)
-            goal_steps.append(goal_at.reached)
+            play_episode(world, int(episode_seed), start, onset.step, max_steps, look)
+            goal_steps.append(onset.reached)
             calls.append(frozen.counters.calls(found.name) - called[0])
             labels.append(tuple(sorted(seen)))
         return goal_steps, calls, labels
