@@ -14,6 +14,7 @@ import pytest
 
 from qlap.actions import CLOSED
 from qlap.agent import Agent
+from qlap.dbn import DBN
 from qlap.events import Event
 from qlap.params import Params
 from qlap.protocol import VariableSpec
@@ -410,6 +411,8 @@ class _FakeDBN:
     """Just what Agent._reachable_context reads of a DBN."""
 
     deterministic_reliability = 0.75
+    min_context_count = 10
+    best_value = DBN.best_value
 
     def __init__(self, context, table):
         self.context, self._table = context, table

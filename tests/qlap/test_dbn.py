@@ -190,6 +190,17 @@ def test_dbn_brel_ignores_values_with_too_few_trials():
     assert dbn.brel == pytest.approx(11 / 12) and dbn.sufficiently_deterministic
 
 
+def test_best_value_is_the_counted_context_value_with_the_highest_rel():
+    dbn = DBN(0, MOTOR_UP, LIGHT_ON, 0, 2, 3, 1, 10, 0.75, 10)
+    assert dbn.best_value is None
+    for value, won, tried in (((0,), 6, 10), ((1,), 9, 9), ((2,), 8, 10)):
+        for k in range(tried):
+            dbn.record(value, np.array([0, 0]), np.zeros(1), k < won)
+    assert dbn.best_value == (2,)  # (1,) is more reliable, but has 9 < 10 trials
+    assert dbn.brel == dbn.rel((2,)) == pytest.approx(9 / 12)
+    for _ in range(10):
+        dbn.record((0,), np.array([0, 0]), np.zeros(1), True)
+    assert dbn.best_value == (0,)  # 16 of 20: rel 17/22 > 9/12
 def test_choose_context_variable_prefers_the_informative_one():
     counts = np.zeros((1, 3, 2, 2), dtype=np.int64)
     counts[0, 0, :, 0] = [50, 50]  # variable 0: uninformative
