@@ -453,7 +453,7 @@ def test_persistent_contexts_need_a_value_that_lasts_or_can_be_brought_about():
         index = agent.model.variables["x"].index_of(2.0, math.inf)
         while_high = _FakeDBN(("x",), {(index,): (19, 20)})
         assert agent._reachable_context(while_high) is lasting  # held 6 < 10 or 12 >= 10 steps
-        plain = Agent(Line.variables, FAST, seed=0)
+        plain = Agent(Line.variables, replace(FAST, persistent_contexts=False), seed=0)
         plain.model.add_landmark("x", 2.0, t=0)
         assert plain._reachable_context(while_high)  # the variant off: magnitudes always pass
     agent.actions[high] = Action(high, motor=False, attempts=10, success_rate=0.6)
@@ -695,7 +695,9 @@ def test_min_plan_lift_keeps_a_context_that_brings_the_effect_anyway_from_making
 
     made = {}
     for lift in (0.0, 1.5):
-        agent = Agent(CHUTE_SPECS, replace(FAST, min_plan_lift=lift), seed=0)
+        # persistent_contexts off: "in the air" lasts a few steps, so it alone refuses the bang
+        agent = Agent(CHUTE_SPECS, replace(FAST, min_plan_lift=lift, persistent_contexts=False),
+                      seed=0)
         chute(50, agent.model)
         model = agent.model
         values = np.zeros(len(model.order), dtype=np.int64)
