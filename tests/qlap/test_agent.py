@@ -446,19 +446,24 @@ def test_persistent_contexts_need_a_value_that_lasts_or_can_be_brought_about():
     from tests.qlap.test_replay import _pulses
 
     high = Event("x", 2.0, math.inf)
-    for runs, lasting in (([3, 2, 6, 4] * 5, False), ([3, 2, 12, 4], True)):
+    for runs, lasting in (([3, 2, 12, 4] * 5, False), ([3, 2, 35, 4], True)):
         agent = Agent(Line.variables, replace(FAST, persistent_contexts=True), seed=0)
         agent.model.add_landmark("x", 2.0, t=0)
         drive(agent.model, _pulses(runs))
         index = agent.model.variables["x"].index_of(2.0, math.inf)
         while_high = _FakeDBN(("x",), {(index,): (19, 20)})
-        assert agent._reachable_context(while_high) is lasting  # held 6 < 10 or 12 >= 10 steps
+        # held 12 < 30 or 35 >= 30 steps (persistent_context_steps)
+        assert agent._reachable_context(while_high) is lasting
+        shorter = replace(agent.params, persistent_context_steps=10)
+        agent.params, kept = shorter, agent.params
+        assert agent._reachable_context(while_high)  # 12 >= 10
+        agent.params = kept
         plain = Agent(Line.variables, replace(FAST, persistent_contexts=False), seed=0)
         plain.model.add_landmark("x", 2.0, t=0)
         assert plain._reachable_context(while_high)  # the variant off: magnitudes always pass
     agent.actions[high] = Action(high, motor=False, attempts=10, success_rate=0.6)
     briefly = _FakeDBN(("x",), {(index,): (19, 20)})
-    agent.params = replace(agent.params, soon_window=50)  # now no run is long enough...
+    agent.params = replace(agent.params, persistent_context_steps=50)  # no run that long...
     assert agent._reachable_context(briefly)  # ...but qa(x, (2, +∞)) is reliably achievable
 
 
@@ -469,7 +474,7 @@ def test_persistent_contexts_find_plans_whose_best_context_value_does_not_last()
     from tests.qlap.test_replay import _pulses
 
     light_on = Event("light", 1.0, 1.0)
-    for runs, doomed in (([3, 2, 6, 4] * 5, [99]), ([3, 2, 12, 4], [])):
+    for runs, doomed in (([3, 2, 12, 4] * 5, [99]), ([3, 2, 35, 4], [])):
         agent = Agent(Line.variables, replace(FAST, persistent_contexts=True), seed=0)
         agent.model.add_landmark("x", 2.0, t=0)
         drive(agent.model, _pulses(runs))
@@ -479,7 +484,7 @@ def test_persistent_contexts_find_plans_whose_best_context_value_does_not_last()
         agent.model.dbns[99] = _FakeDBN(("x",), {(high,): (19, 20), (low,): (1, 20)})
         agent.plans[99] = Plan(99, light_on, U_PLUS, ("x",))
         agent.actions[light_on] = Action(light_on, motor=False, plans=[99])
-        assert agent._unreachable_plans() == doomed  # x high held 6 < 10 steps, or 12
+        assert agent._unreachable_plans() == doomed  # x high held 12 < 30 steps, or 35
 
 
 def test_follow_through_holds_the_motors_after_an_exploration_action_completes():
