@@ -13,7 +13,8 @@ import importlib
 import sys
 
 COMMANDS = (
-    "world", "inspect", "chain", "run", "probe", "serve", "experiment", "report", "bench",
+    "world", "inspect", "chain", "run", "probe", "pairs", "serve", "experiment", "report",
+    "bench",
 )
 
 
@@ -31,6 +32,29 @@ def load_settings(db: str | None = None):
     except SettingsError as error:
         raise CommandError(str(error)) from None
     return settings.with_db(db) if db else settings
+
+
+def load_agent_checkpoint(path):
+    """``(agent, checkpoint path)`` from an agent checkpoint (``step-<t>``, with or without
+    ``.json``) or a folder of them (the latest); a missing or unreadable one is a
+    :class:`CommandError`."""
+    from pathlib import Path
+
+    from qlap.agent import Agent
+    from qlap.checkpoint import CheckpointError, latest_checkpoint
+
+    path = Path(path)
+    if path.is_dir():
+        latest = latest_checkpoint(path)
+        if latest is None:
+            raise CommandError(f"no checkpoint (step-<N>.json and .npz) in {path}")
+        path = latest
+    try:
+        return Agent.load(path), path
+    except CheckpointError as error:
+        raise CommandError(str(error)) from None
+    except (OSError, ValueError, KeyError) as error:
+        raise CommandError(f"cannot read the checkpoint {path}: {error}") from None
 
 
 def add_set_argument(parser: argparse.ArgumentParser) -> None:

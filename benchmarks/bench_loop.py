@@ -5,10 +5,12 @@ and where the time goes: the world's step, the agent's ordinary steps, and its l
 (every ``learning_period``).  One process, one core.
 
     python benchmarks/bench_loop.py --steps 150000 --seed 0 [--json] [--profile 20000]
-        [--set NAME=VALUE ...]
+        [--memory-every 50000] [--set NAME=VALUE ...]
 
 ``--profile N`` instead runs N steps under cProfile and prints the 25 most expensive functions;
-``--set`` overrides ``Params`` fields as ``qlap run --set`` does (a named variant's cost).
+``--set`` overrides ``Params`` fields as ``qlap run --set`` does (a named variant's cost);
+``--memory-every N`` adds a ``trajectory``: resident memory, DBNs, plans and landmarks every N
+steps (for runs longer than the paper's, where memory must stay bounded).
 """
 
 from __future__ import annotations
@@ -38,7 +40,11 @@ def peak_megabytes() -> float:
 
 
 def measure(
-    steps: int, seed: int, checkpoints: tuple[int, ...] = (50_000,), params=None
+    steps: int,
+    seed: int,
+    checkpoints: tuple[int, ...] = (50_000,),
+    params=None,
+    memory_every: int = 0,
 ) -> dict:
     """Run ``steps`` steps of world + agent; timings, memory and the agent's final counts."""
     from qlap.agent import Agent
@@ -50,6 +56,7 @@ def measure(
     period = agent.params.learning_period
     world_s = agent_s = learning_s = 0.0
     memory: dict[str, float] = {}
+    trajectory: list[dict] = []
     started = time.perf_counter()
     for t in range(1, steps + 1):
         a = time.perf_counter()
@@ -64,6 +71,8 @@ def measure(
             agent_s += b - a
         if t in checkpoints:
             memory[f"rss_mib_at_{t}"] = round(resident_megabytes(), 1)
+        if memory_every and t % memory_every == 0:
+            trajectory.append(_development(agent, t))
     total = time.perf_counter() - started
     memory[f"rss_mib_at_{steps}"] = round(resident_megabytes(), 1)
     snapshot = agent.snapshot()
@@ -81,6 +90,19 @@ def measure(
         "dbns": snapshot["dbns"],
         "plans": snapshot["plans"],
         "actions": snapshot["actions"],
+        **({"trajectory": trajectory} if memory_every else {}),
+    }
+
+
+def _development(agent, t: int) -> dict:
+    """Resident memory and the agent's size at step ``t``."""
+    snapshot = agent.snapshot()
+    return {
+        "step": t,
+        "rss_mib": round(resident_megabytes(), 1),
+        "dbns": snapshot["dbns"],
+        "plans": snapshot["plans"],
+        "landmarks": sum(snapshot["landmark_counts"].values()),
     }
 
 
@@ -99,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--profile", type=int, default=0, metavar="N")
+    parser.add_argument("--memory-every", type=int, default=0, metavar="N")
     add_set_argument(parser)
     args = parser.parse_args(argv)
     try:
@@ -108,13 +131,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.profile:
         profile(args.profile, args.seed, params=params)
         return 0
-    result = measure(args.steps, args.seed, params=params)
+    if args.memory_every < 0:
+        parser.error("--memory-every must be 0 (off) or a positive number of steps")
+    result = measure(args.steps, args.seed, params=params, memory_every=args.memory_every)
     result["overrides"] = args.overrides
     if args.json:
         print(json.dumps(result))
     else:
         for key, value in result.items():
-            print(f"{key:24s} {value}")
+            if key != "trajectory":
+                print(f"{key:24s} {value}")
+        for row in result.get("trajectory", []):
+            print("  ".join(f"{key} {value}" for key, value in row.items()))
     return 0
 
 

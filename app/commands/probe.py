@@ -18,7 +18,7 @@ import argparse
 import json
 from pathlib import Path
 
-from app.cli import CommandError
+from app.cli import CommandError, load_agent_checkpoint
 
 """Change of a block edge's distance (e_l, e_r, e_t) in one step that counts as the block moving."""
 
@@ -43,23 +43,6 @@ def watch(before, after) -> list[str]:
     if after.get("bang", 0.0) >= 0.5:
         seen.append("block fell")
     return seen
-
-
-def _load(path: Path):
-    from qlap.agent import Agent
-    from qlap.checkpoint import CheckpointError, latest_checkpoint
-
-    if path.is_dir():
-        latest = latest_checkpoint(path)
-        if latest is None:
-            raise CommandError(f"no checkpoint (step-<N>.json and .npz) in {path}")
-        path = latest
-    try:
-        return Agent.load(path), path
-    except CheckpointError as error:
-        raise CommandError(str(error)) from None
-    except (OSError, ValueError, KeyError) as error:
-        raise CommandError(f"cannot read the checkpoint {path}: {error}") from None
 
 
 def _check(args: argparse.Namespace) -> None:
@@ -89,7 +72,7 @@ def _line(label: str, steps, labels, episodes: int) -> str:
 
 def run(args: argparse.Namespace) -> int:
     _check(args)
-    agent, path = _load(args.checkpoint)
+    agent, path = load_agent_checkpoint(args.checkpoint)
     action = agent.action(args.action)
     if action is None:
         names = sorted(a.name for a in agent.actions.values() if not a.motor)

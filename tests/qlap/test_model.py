@@ -252,3 +252,48 @@ def test_sided_pairs_find_the_entry_only_one_side_makes():
             assert copy.pairs.to_state() == model.pairs.to_state()
     assert entry not in found[False]
     assert found[True] - found[False] == {entry}
+
+
+def test_pair_blockers_name_the_rules_of_section_3_that_keep_a_pair_out():
+    from qlap.model import (
+        PAIR_CLOSED,
+        PAIR_EXISTS,
+        PAIR_GAIN,
+        PAIR_LIFT,
+        PAIR_RESTRICTION_1,
+        PAIR_RETIRED,
+        PAIR_SUCCESSES,
+    )
+    from qlap.statistics import unsided
+
+    def blockers(model, closed=lambda event: False, counts_first=False):
+        predicted = {d.consequent for d in model.dbns.values() if d.sufficiently_deterministic}
+        found = {}
+        for pair in model.pairs.candidates():
+            e1, e2 = model.events[pair.antecedent], model.events[unsided(pair.consequent)]
+            found[(str(e1), str(e2))] = model.pair_blockers(
+                pair, e1, e2, predicted, closed, counts_first)
+        return found
+
+    # before the first learning step, the pairs that pass are the DBNs learn_dbns creates
+    model = Model(SPECS, Params())
+    run(model, pushing_world(1500, seed=1), period=2000)
+    passing = sorted(pair for pair, found in blockers(model).items() if not found)
+    assert passing == [("u→(0, +∞)", "x'→+"), ("u→(0, +∞)", "x'→0"), ("u→(−∞, 0)", "x'→−")]
+    assert sorted((str(d.antecedent), str(d.consequent)) for d in model.learn_dbns(1500)) == passing
+
+    model = Model(SPECS, Params())
+    run(model, pushing_world(6000, seed=1), period=2000)
+    found = blockers(model)
+    assert found[("u→(0, +∞)", "x'→+")] == [PAIR_EXISTS]
+    assert found[("x'→+", "u→(−∞, 0)")] == [PAIR_LIFT]  # 0.246 against 0.205
+    assert found[("u→(−∞, 0)", "bang→1")] == [PAIR_SUCCESSES, PAIR_LIFT, PAIR_GAIN]
+    # bang→1 soon before x falls back: lift 2.2, but no DBN predicts the bell
+    assert found[("bang→1", "x'→−")] == [PAIR_RESTRICTION_1]
+    # learn_dbns stops at the counting rules; a closed action on x'→+ blocks its pairs too
+    assert blockers(model, counts_first=True)[("u→(−∞, 0)", "bang→1")] == [PAIR_SUCCESSES,
+                                                                          PAIR_LIFT, PAIR_GAIN]
+    up = (Event("u", 0.0, math.inf), Event("x'", 0.0, math.inf))
+    model.remove_dbn(model._by_pair[up], retire=True)
+    closed = blockers(model, closed=lambda event: event == up[1])
+    assert closed[("u→(0, +∞)", "x'→+")] == [PAIR_RETIRED, PAIR_CLOSED]
