@@ -5,12 +5,14 @@ and where the time goes: the world's step, the agent's ordinary steps, and its l
 (every ``learning_period``).  One process, one core.
 
     python benchmarks/bench_loop.py --steps 150000 --seed 0 [--json] [--profile 20000]
-        [--memory-every 50000] [--set NAME=VALUE ...]
+        [--memory-every 50000] [--hidden bang,z_f --reveal-at 150000] [--set NAME=VALUE ...]
 
 ``--profile N`` instead runs N steps under cProfile and prints the 25 most expensive functions;
 ``--set`` overrides ``Params`` fields as ``qlap run --set`` does (a named variant's cost);
 ``--memory-every N`` adds a ``trajectory``: resident memory, DBNs, plans and landmarks every N
-steps (for runs longer than the paper's, where memory must stay bounded).
+steps (for runs longer than the paper's, where memory must stay bounded); ``--hidden`` and
+``--reveal-at`` hide world variables and reveal them after a step, as ``qlap run`` does (the
+transfer condition).
 """
 
 from __future__ import annotations
@@ -45,12 +47,14 @@ def measure(
     checkpoints: tuple[int, ...] = (50_000,),
     params=None,
     memory_every: int = 0,
+    hidden: tuple[str, ...] = (),
+    reveal_at: int | None = None,
 ) -> dict:
     """Run ``steps`` steps of world + agent; timings, memory and the agent's final counts."""
     from qlap.agent import Agent
     from sim import World
 
-    world = World(seed=seed)
+    world = World(seed=seed, hidden=hidden)
     reading = world.reset(seed=seed)
     agent = Agent(world.variables, params, seed=seed)
     period = agent.params.learning_period
@@ -62,7 +66,11 @@ def measure(
         a = time.perf_counter()
         motors = agent.step(reading)
         b = time.perf_counter()
+        if t == reveal_at and hidden:
+            world.reveal(hidden)
         reading = world.step(motors)
+        if t == reveal_at and hidden:
+            agent.reveal(world.variables)
         c = time.perf_counter()
         world_s += c - b
         if t % period == 0:
@@ -122,6 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--profile", type=int, default=0, metavar="N")
     parser.add_argument("--memory-every", type=int, default=0, metavar="N")
+    parser.add_argument("--hidden", default="", help="comma-separated hidden variables")
+    parser.add_argument("--reveal-at", type=int, default=None, metavar="T")
     add_set_argument(parser)
     args = parser.parse_args(argv)
     try:
@@ -133,7 +143,18 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.memory_every < 0:
         parser.error("--memory-every must be 0 (off) or a positive number of steps")
-    result = measure(args.steps, args.seed, params=params, memory_every=args.memory_every)
+    hidden = tuple(name for name in args.hidden.split(",") if name)
+    from sim.variables import UnknownVariableError, check_sensor_names
+
+    try:
+        check_sensor_names(hidden)
+    except UnknownVariableError as error:
+        parser.error(str(error))
+    if args.reveal_at is not None and args.reveal_at < 0:
+        parser.error(f"--reveal-at must be at least 0, not {args.reveal_at}")
+    result = measure(args.steps, args.seed, params=params, memory_every=args.memory_every,
+                     hidden=hidden, reveal_at=args.reveal_at)
+    result["hidden"] = list(hidden)
     result["overrides"] = args.overrides
     if args.json:
         print(json.dumps(result))
