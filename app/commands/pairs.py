@@ -118,13 +118,13 @@ def _verdict(row: dict) -> str:
 
     if not row["blockers"]:
         return "passes: a DBN at the next learning step"
+    if PAIR_EXISTS in row["blockers"]:  # the other rules judge new pairs only
+        dbn = row["dbn"]
+        return f"the DBN exists: {dbn['text']} brel {dbn['brel']:.2f}" + (
+            ", a plan" if dbn["plan"] else "")
     parts = []
     for blocker in row["blockers"]:
-        if blocker == PAIR_EXISTS:
-            dbn = row["dbn"]
-            parts.append(f"the DBN exists (brel {dbn['brel']:.2f}"
-                         + (", a plan)" if dbn["plan"] else ")"))
-        elif blocker == PAIR_RESTRICTION_1:
+        if blocker == PAIR_RESTRICTION_1:
             best = row["predictor"]
             parts.append("restriction 1: " + (
                 f"best DBN predicting {row['antecedent']}: {best['text']} brel {best['brel']:.2f}"

@@ -43,7 +43,9 @@ def test_pairs_text_follows_restriction_1_to_the_best_predictor(checkpoints, cap
     # h_x'→+ is predicted by the motor DBN, so restriction 1 never blocks its pairs
     assert "restriction 1" not in out
     assert main(["pairs", str(checkpoints), "--consequent", "qa(h_x', (0, +∞))"]) == 0
-    assert "u_x→(0, +∞) ⇒ h_x'→+" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "u_x→(0, +∞) ⇒ h_x'→+  n(E1) " in out
+    assert "the DBN exists: DBN#0⟨∅ : u_x→(0, +∞) ⇒ h_x'→+⟩ brel 0.9" in out
 
 
 @pytest.mark.parametrize(("extra", "message"), [
