@@ -29,6 +29,7 @@ from app.manager import (
     RunNotOwned,
     RunStillActive,
 )
+from app.pairs import UnknownEventError
 from app.runloop import RunConfigError
 from app.settings import Settings
 
@@ -38,7 +39,7 @@ ROUTERS = ("app.api.runs", "app.api.metrics", "app.api.structure", "app.api.stud
 ERROR_STATUS = {
     RunNotFound: 404, RunNotActive: 409, RunNotOwned: 409, RunStillActive: 409,
     RunLimitReached: 429,
-    RunConfigError: 422, UnknownColumns: 422,
+    RunConfigError: 422, UnknownColumns: 422, UnknownEventError: 422,
 }
 
 

@@ -168,6 +168,16 @@ class Dbns(BaseModel):
     dbns: list[dict[str, Any]]
 
 
+class Pairs(BaseModel):
+    """Why a DBN has not formed: pairs of the run's latest checkpoint judged by §3's rules."""
+
+    checkpoint: str
+    step: int
+    rules: dict[str, int | float]
+    pairs_found: int
+    pairs: list[dict[str, Any]]
+
+
 class Variables(BaseModel):
     """The world's variables that a run may hide."""
 

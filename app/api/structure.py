@@ -1,18 +1,23 @@
-"""``/api/runs/{id}/landmarks``, ``/actions``, ``/dbns``: what the agent has learned so far."""
+"""``/api/runs/{id}/landmarks``, ``/actions``, ``/dbns``: what the agent has learned so far;
+``/pairs``: why a DBN has not formed, from the run's latest checkpoint."""
 
 from __future__ import annotations
 
+import threading
+from pathlib import Path
 from typing import Annotated, Any
 
 import sqlite_utils
-from fastapi import APIRouter, Depends
+from fastapi import APIRouter, Depends, HTTPException, Query, status
 
 from app import db as runlog
-from app.api.deps import get_db
-from app.api.models import Actions, Dbns, Landmarks
+from app.api.deps import get_db, get_settings
+from app.api.models import Actions, Dbns, Landmarks, Pairs
+from app.settings import Settings
 
 router = APIRouter(prefix="/api/runs/{run_id}", tags=["structure"])
 Database = Annotated[sqlite_utils.Database, Depends(get_db)]
+AppSettings = Annotated[Settings, Depends(get_settings)]
 
 
 def _latest(database: sqlite_utils.Database, run_id: int) -> tuple[int | None, dict[str, Any]]:
@@ -48,3 +53,52 @@ def dbns(run_id: int, database: Database) -> Dbns:
     """The DBNs the agent holds now (QLAP.md §3–4)."""
     step, learned = _latest(database, run_id)
     return Dbns(step=step, dbns=learned.get("dbns") or [])
+
+
+@router.get("/pairs", response_model=Pairs)
+def pairs(
+    run_id: int,
+    database: Database,
+    settings: AppSettings,
+    consequent: str | None = None,
+    antecedent: str | None = None,
+    top: Annotated[int, Query(ge=1, le=500)] = 25,
+    min_successes: Annotated[int, Query(ge=0)] = 1,
+) -> Pairs:
+    """Why a DBN has not formed (QLAP.md §3): the pairs ``E1 ⇒ E2`` of the run's latest
+    checkpoint for ``consequent`` (or from ``antecedent``), most probable first, each with its
+    counts and the rules that keep it out (``qlap pairs``; 409 before the first checkpoint,
+    422 for an event the agent does not know)."""
+    from app.pairs import report
+
+    runlog.get_run(database, run_id)
+    path, agent = _latest_agent(settings.checkpoint_root / f"run-{run_id}", run_id)
+    return Pairs(checkpoint=str(path),
+                 **report(agent, consequent, antecedent, top, min_successes))
+
+
+_loaded: dict[str, Any] = {}
+_loading = threading.Lock()
+
+
+def _latest_agent(folder: Path, run_id: int):
+    """The agent of the newest checkpoint in ``folder``; the last one loaded is kept, so
+    following a chain down (several requests on one checkpoint) loads it once."""
+    from qlap.agent import Agent
+    from qlap.checkpoint import CheckpointError, latest_checkpoint
+
+    latest = latest_checkpoint(folder) if folder.is_dir() else None
+    if latest is None:
+        raise HTTPException(status.HTTP_409_CONFLICT,
+                            f"run {run_id} has no checkpoint yet: one is written every "
+                            "checkpoint_every steps and when the run stops")
+    with _loading:
+        try:
+            key = (str(latest), latest.with_suffix(".npz").stat().st_mtime_ns)
+            if _loaded.get("key") != key:
+                _loaded.clear()
+                _loaded.update(key=key, agent=Agent.load(latest))
+        except (CheckpointError, OSError, ValueError, KeyError) as error:
+            raise HTTPException(status.HTTP_409_CONFLICT,
+                                f"cannot read the checkpoint {latest}: {error}") from None
+        return latest, _loaded["agent"]

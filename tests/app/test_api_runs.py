@@ -28,6 +28,10 @@ def test_start_list_metrics_grow_stop_delete(client, wait_for):
     assert [r["id"] for r in client.get("/api/runs").json()] == [run["id"]]
 
     wait_for(lambda: status_of(client, run["id"]) == "running")
+    early = client.get(f"/api/runs/{run['id']}/pairs", params={"consequent": "bang→1"})
+    assert early.status_code == 409
+    assert early.json() == {"detail": f"run {run['id']} has no checkpoint yet: one is written "
+                                      "every checkpoint_every steps and when the run stops"}
     first = wait_for(lambda: client.get(f"/api/runs/{run['id']}/metrics").json())
     last_step = first[-1]["step"]
     later = wait_for(lambda: client.get(f"/api/runs/{run['id']}/metrics",
@@ -83,6 +87,27 @@ def test_finished_run_exports_and_structure(client, wait_for):
     dbns = client.get(f"/api/runs/{run['id']}/dbns").json()
     assert len(dbns["dbns"]) == metrics[-1]["dbns"]
 
+    pairs = client.get(f"/api/runs/{run['id']}/pairs",
+                       params={"consequent": "h_x'->+", "top": 2, "min_successes": 5})
+    assert pairs.status_code == 200, pairs.text
+    body = pairs.json()
+    assert body["step"] == 2400 and body["checkpoint"].endswith("step-2400")
+    assert body["pairs_found"] == 15 and body["rules"]["min_antecedent_count"] == 25
+    first, second = body["pairs"]
+    assert (first["antecedent"], first["n_antecedent"], first["n_pair"]) == ("u_x→(0, +∞)", 46, 46)
+    assert first["blockers"] == ["the DBN exists"]
+    assert first["verdict"] == "the DBN exists: DBN#6⟨∅ : u_x→(0, +∞) ⇒ h_x'→+⟩ brel 0.00"
+    assert (second["antecedent"], second["probability"]) == ("x_lr'→0", 0.3056)
+    assert second["blockers"] == [
+        "P(soon E2 | E1) < min_pair_lift · P(soon E2)",
+        "restriction 1: E1 is not a motor event and not reliably predicted"]
+    assert second["predictor"]["text"] == "DBN#5⟨∅ : u_y→(0, +∞) ⇒ x_lr'→0⟩"
+    for params, words in (({"consequent": "bang->2"}, "its events on bang: bang→0, bang→1"),
+                          ({}, "give a consequent or an antecedent (or both)")):
+        refused = client.get(f"/api/runs/{run['id']}/pairs", params=params)
+        assert refused.status_code == 422 and words in refused.json()["detail"]
+    assert client.get(f"/api/runs/{run['id']}/pairs", params={"top": 0}).status_code == 422
+
     events = client.get(f"/api/runs/{run['id']}/events", params={"since": 2000})
     assert events.headers["content-type"].startswith("text/event-stream")
     blocks = [b for b in events.text.split("\n\n") if b.strip()]
@@ -95,6 +120,7 @@ def test_finished_run_exports_and_structure(client, wait_for):
     "/api/runs/999", "/api/runs/999/metrics", "/api/runs/999/evaluations",
     "/api/runs/999/landmarks", "/api/runs/999/actions", "/api/runs/999/dbns",
     "/api/runs/999/export.csv", "/api/runs/999/export.json", "/api/runs/999/events",
+    "/api/runs/999/pairs?consequent=bang→1",
 ])
 def test_unknown_run_is_404(client, path):
     response = client.get(path)
