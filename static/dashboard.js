@@ -461,6 +461,50 @@ document.getElementById("calls-action").addEventListener("change", (event) => {
   draw();
 });
 
+// --- why no model (GET /api/runs/{id}/pairs) ---------------------------------------------------
+
+async function askPairs(event) {
+  event.preventDefault();
+  const message = document.getElementById("pairs-message");
+  const body = document.querySelector("#pairs-table tbody");
+  if (state.selected === null) {
+    message.textContent = "select a run first";
+    message.className = "message";
+    return;
+  }
+  const query = new URLSearchParams({
+    consequent: document.getElementById("pairs-consequent").value.trim(),
+    min_successes: document.getElementById("pairs-min").value || "0",
+    top: "15",
+  });
+  message.textContent = "reading the latest checkpoint…";
+  message.className = "message ok";
+  try {
+    const answer = await api(`/api/runs/${state.selected}/pairs?${query}`);
+    body.replaceChildren(...answer.pairs.map(pairRow));
+    message.textContent = `${answer.pairs_found} pairs in the checkpoint at step ${answer.step}` +
+      (answer.pairs_found > answer.pairs.length ? `, the ${answer.pairs.length} most probable` : "");
+  } catch (error) {
+    body.replaceChildren();
+    message.textContent = error.message;
+    message.className = "message";
+  }
+}
+
+function pairRow(pair) {
+  const row = document.createElement("tr");
+  row.append(
+    cell(`${pair.antecedent} ⇒ ${pair.consequent}${pair.side ? ` (${pair.side})` : ""}`),
+    cell(String(pair.n_antecedent), "number"),
+    cell(String(pair.n_pair), "number"),
+    cell(pair.probability.toFixed(2), "number"),
+    cell(pair.base_probability.toFixed(4), "number"),
+    cell(pair.verdict),
+  );
+  return row;
+}
+
+document.getElementById("pairs-form").addEventListener("submit", askPairs);
 setUpForm().catch((error) => showMessage(error.message));
 async function poll() {
   const started = performance.now();

@@ -105,6 +105,21 @@ def test_dashboard_starts_a_run_and_shows_it_live(server, launch_chromium):
             page.wait_for_function(
                 "document.querySelector('#runs tbody tr.selected td:nth-child(3)')"
                 ".textContent === 'stopped'", timeout=15_000)
+            # why no model: the pairs of the run's final checkpoint, read back in a table
+            page.fill("#pairs-consequent", "h_x'->+")
+            page.fill("#pairs-min", "5")
+            page.click("#pairs-button")
+            page.wait_for_selector("#pairs-table tbody tr", timeout=30_000)
+            rows = page.locator("#pairs-table tbody tr").all_inner_texts()
+            assert any(r.startswith("u_x→(0, +∞) ⇒ h_x'→+") and "the DBN exists: DBN#" in r
+                       for r in rows), rows
+            assert "pairs in the checkpoint at step" in page.text_content("#pairs-message")
+            page.locator("#pairs-panel").screenshot(path=str(SCREENSHOT_DIR / "pairs.png"))
+            page.fill("#pairs-consequent", "bang->2")
+            page.click("#pairs-button")
+            page.wait_for_function("document.querySelector('#pairs-message').textContent"
+                                   ".startsWith('422: the agent at step')", timeout=15_000)
+            assert page.locator("#pairs-table tbody tr").count() == 0
             assert errors == []
             assert hosts <= {"127.0.0.1", "localhost", None}, f"the page fetched from {hosts}"
         finally:
