@@ -94,3 +94,19 @@ def wait_for(condition: Callable[[], object], timeout: float = 30.0, every: floa
 def wait_for_fixture() -> Callable:
     """:func:`wait_for` as a fixture (test modules are not importable by name here)."""
     return wait_for
+
+
+# --- saved agents (qlap probe, qlap pairs) ---------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def saved_run(tmp_path_factory) -> Path:
+    """A folder of agent checkpoints at steps 3000 and 6000 of ``qlap run --seed 2``."""
+    pytest.importorskip("pybullet")
+    from app.cli import main
+
+    folder = tmp_path_factory.mktemp("saved-run")
+    code = main(["run", "--steps", "6000", "--seed", "2", "--evaluate-every", "0",
+                 "--checkpoint-every", "3000", "--checkpoint-dir", str(folder), "--quiet"])
+    assert code == 0
+    return folder

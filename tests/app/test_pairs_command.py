@@ -7,14 +7,9 @@ import pytest
 from app.cli import main
 
 
-@pytest.fixture(scope="module")
-def checkpoints(tmp_path_factory):
-    pytest.importorskip("pybullet")
-    folder = tmp_path_factory.mktemp("pairs")
-    code = main(["run", "--steps", "4000", "--seed", "2", "--evaluate-every", "0",
-                 "--checkpoint-every", "4000", "--checkpoint-dir", str(folder), "--quiet"])
-    assert code == 0
-    return folder
+@pytest.fixture
+def checkpoints(saved_run):
+    return saved_run
 
 
 def test_pairs_json_for_a_consequent(checkpoints, capsys):
@@ -22,7 +17,7 @@ def test_pairs_json_for_a_consequent(checkpoints, capsys):
     code = main(["pairs", str(checkpoints), "--consequent", "h_x'->+", "--top", "3", "--json"])
     assert code == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["step"] == 4000 and data["checkpoint"].endswith("step-4000")
+    assert data["step"] == 6000 and data["checkpoint"].endswith("step-6000")
     first = data["pairs"][0]
     assert (first["antecedent"], first["consequent"]) == ("u_x→(0, +∞)", "h_x'→+")
     assert first["blockers"] == ["the DBN exists"]
@@ -35,10 +30,10 @@ def test_pairs_json_for_a_consequent(checkpoints, capsys):
 
 def test_pairs_text_follows_restriction_1_to_the_best_predictor(checkpoints, capsys):
     capsys.readouterr()
-    assert main(["pairs", str(checkpoints / "step-4000.json"), "--antecedent", "h_x'→+",
+    assert main(["pairs", str(checkpoints / "step-6000.json"), "--antecedent", "h_x'→+",
                  "--top", "50"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("pairs of the agent at step 4000")
+    assert out.startswith("pairs of the agent at step 6000")
     assert "a pair becomes a DBN with n(E1) ≥ 25, n(E1 ∧ soon E2) ≥ 5" in out
     # h_x'→+ is predicted by the motor DBN, so restriction 1 never blocks its pairs
     assert "restriction 1" not in out

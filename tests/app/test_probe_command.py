@@ -7,14 +7,9 @@ import pytest
 from app.cli import main
 
 
-@pytest.fixture(scope="module")
-def checkpoints(tmp_path_factory):
-    pytest.importorskip("pybullet")
-    folder = tmp_path_factory.mktemp("probe")
-    code = main(["run", "--steps", "6000", "--seed", "2", "--evaluate-every", "0",
-                 "--checkpoint-every", "3000", "--checkpoint-dir", str(folder), "--quiet"])
-    assert code == 0
-    return folder
+@pytest.fixture
+def checkpoints(saved_run):
+    return saved_run
 
 
 def test_probe_json_of_the_latest_checkpoint(checkpoints, capsys):
