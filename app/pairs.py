@@ -90,6 +90,7 @@ def judge(agent, consequent: int | None, antecedent: int | None,
 def report(agent, consequent: str | None = None, antecedent: str | None = None,
            top: int = 25, min_successes: int = 1) -> dict[str, Any]:
     """The JSON answer: the agent's step, the rules' thresholds, the ``top`` pairs."""
+    consequent, antecedent = consequent or None, antecedent or None  # "" as not given
     if consequent is None and antecedent is None:
         raise UnknownEventError("give a consequent or an antecedent (or both)")
     e2 = None if consequent is None else find_event(agent, consequent)

@@ -39,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from app.pairs import UnknownEventError, find_event, report
 
-    if args.consequent is None and args.antecedent is None:
+    if not args.consequent and not args.antecedent:
         raise CommandError("give --consequent or --antecedent (or both)")
     if args.top < 1:
         raise CommandError(f"--top must be at least 1, not {args.top}")
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     agent, path = load_agent_checkpoint(args.checkpoint)
     for option, text in (("--consequent", args.consequent), ("--antecedent", args.antecedent)):
         try:
-            if text is not None:
+            if text:
                 find_event(agent, text)
         except UnknownEventError as error:
             raise CommandError(f"{option}: {error}") from None

@@ -103,7 +103,8 @@ def test_finished_run_exports_and_structure(client, wait_for):
         "restriction 1: E1 is not a motor event and not reliably predicted"]
     assert second["predictor"]["text"] == "DBN#5⟨∅ : u_y→(0, +∞) ⇒ x_lr'→0⟩"
     for params, words in (({"consequent": "bang->2"}, "its events on bang: bang→0, bang→1"),
-                          ({}, "give a consequent or an antecedent (or both)")):
+                          ({}, "give a consequent or an antecedent (or both)"),
+                          ({"consequent": ""}, "give a consequent or an antecedent (or both)")):
         refused = client.get(f"/api/runs/{run['id']}/pairs", params=params)
         assert refused.status_code == 422 and words in refused.json()["detail"]
     assert client.get(f"/api/runs/{run['id']}/pairs", params={"top": 0}).status_code == 422

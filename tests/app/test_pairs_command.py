@@ -45,6 +45,7 @@ def test_pairs_text_follows_restriction_1_to_the_best_predictor(checkpoints, cap
 
 @pytest.mark.parametrize(("extra", "message"), [
     ([], "give --consequent or --antecedent (or both)"),
+    (["--consequent", ""], "give --consequent or --antecedent (or both)"),
     (["--consequent", "bang->2"], "has no event 'bang->2'; its events on bang: bang→0, bang→1"),
     (["--antecedent", "foo->1"], "it has no variable 'foo'; its variables: u_x, u_y, h_x,"),
     (["--consequent", "bang→1", "--top", "0"], "--top must be at least 1, not 0"),
