@@ -297,3 +297,17 @@ def test_pair_blockers_name_the_rules_of_section_3_that_keep_a_pair_out():
     model.remove_dbn(model._by_pair[up], retire=True)
     closed = blockers(model, closed=lambda event: event == up[1])
     assert closed[("u→(0, +∞)", "x'→+")] == [PAIR_RETIRED, PAIR_CLOSED]
+
+
+def test_retirement_steps_let_a_retired_pair_come_back():
+    model = Model(SPECS, Params(retirement_steps=1000))
+    run(model, pushing_world(6000, seed=1), period=2000)
+    up = (Event("u", 0.0, math.inf), Event("x'", 0.0, math.inf))
+    model.remove_dbn(model._by_pair[up], retire=True)  # retired at step 6000
+    assert model.retired_at == {up: 6000}
+    copy = _round_trip(model)
+    assert copy.retired_at == {up: 6000}
+    for m in (model, copy):
+        assert up not in {(d.antecedent, d.consequent) for d in m.learn_dbns(6999)}
+        assert up in {(d.antecedent, d.consequent) for d in m.learn_dbns(7000)}
+        assert m.retired == set() and m.retired_at == {}
