@@ -55,8 +55,9 @@ class RunConfig:
     """World variables hidden from the agent at the start (transfer: ``("bang", "z_f")``)."""
     reveal_at: int | None = None
     """Step after which the hidden variables are revealed; None keeps them hidden."""
-    action_choice: str = "random"
-    """How exploration actions are chosen: ``random`` [paper] or ``iac``."""
+    action_choice: str | None = None
+    """How exploration actions are chosen: ``random`` [paper] or ``iac``; None (the default)
+    takes ``params.action_choice``, so ``--set action_choice=iac`` works as well."""
     evaluate_every: int | None = 10_000
     """Steps between evaluations; None or 0 for none."""
     evaluation_episodes: int = 100
@@ -64,7 +65,7 @@ class RunConfig:
     checkpoint_every: int | None = 10_000
     """Steps between checkpoints (with a checkpoint_dir); None or 0 for none."""
     params: Params = field(default_factory=Params)
-    """QLAP's parameters (``action_choice`` above overrides ``params.action_choice``)."""
+    """QLAP's parameters (an ``action_choice`` given above overrides ``params.action_choice``)."""
     episode_steps: int = 300
     """Longest evaluation episode [paper]."""
     evaluate_after: int = 0
@@ -81,6 +82,10 @@ class RunConfig:
     instead of the run's seed: a study gives agent i of both conditions the same one, so their
     evaluations are paired."""
 
+    def __post_init__(self) -> None:
+        if self.action_choice is None:
+            object.__setattr__(self, "action_choice", self.params.action_choice)
+
     def validate(self) -> None:
         """Raise :class:`RunConfigError` naming the first bad field."""
         if self.steps < 0:
@@ -89,6 +94,11 @@ class RunConfig:
             raise RunConfigError(
                 f"action_choice must be one of {', '.join(ACTION_CHOICES)}, not "
                 f"{self.action_choice!r}"
+            )
+        if self.params.action_choice not in (self.action_choice, "random"):
+            raise RunConfigError(
+                f"action_choice is {self.action_choice!r} but params.action_choice is "
+                f"{self.params.action_choice!r}: give one of them"
             )
         if self.reveal_at is not None and self.reveal_at < 0:
             raise RunConfigError(f"reveal_at must be at least 0, not {self.reveal_at}")

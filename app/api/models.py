@@ -23,7 +23,8 @@ class RunCreate(BaseModel):
         default_factory=list, description=f"variables hidden from the agent, of {SENSOR_NAMES}"
     )
     reveal_at: int | None = Field(None, gt=0, description="step at which hidden ones appear")
-    action_choice: Literal["random", "iac"] = Field("random", description="exploration choice")
+    action_choice: Literal["random", "iac"] | None = Field(
+        None, description="exploration choice (default: params.action_choice, random)")
     evaluate_every: int | None = Field(
         10_000, gt=0, description="steps between evaluations; null for none"
     )

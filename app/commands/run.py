@@ -31,7 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=100, help="episodes per evaluation (100)")
     add_episode_end_argument(parser)
     add_set_argument(parser)
-    parser.add_argument("--action-choice", choices=("random", "iac"), default="random")
+    parser.add_argument("--action-choice", choices=("random", "iac"), default=None,
+                        help="how exploration actions are chosen (random, the paper's; or the "
+                             "--set action_choice value)")
     parser.add_argument("--checkpoint-dir", type=Path, default=None,
                         help="folder for checkpoints (none written without it)")
     parser.add_argument("--checkpoint-every", type=int, default=10_000)

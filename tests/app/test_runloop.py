@@ -160,6 +160,20 @@ def test_config_round_trips_through_a_dict():
         RunConfig.from_dict({"sed": 1})
 
 
+def test_action_choice_comes_from_params_unless_given():
+    from qlap.params import Params
+
+    assert RunConfig().action_choice == "random"
+    # --set action_choice=iac (qlap run, qlap experiment, a study's params) is not overridden
+    from_params = RunConfig(params=Params(action_choice="iac"))
+    assert from_params.action_choice == "iac" and from_params.agent_params.action_choice == "iac"
+    assert RunConfig(action_choice="iac").agent_params.action_choice == "iac"
+    assert RunConfig.from_dict(from_params.to_dict()) == from_params
+    with pytest.raises(RunConfigError, match="action_choice is 'random' but params.action_choice "
+                                             "is 'iac': give one of them"):
+        RunConfig(action_choice="random", params=Params(action_choice="iac")).validate()
+
+
 def test_the_real_world_runs_a_short_loop():
     pytest.importorskip("pybullet")
     with RunLoop(RunConfig(seed=1, steps=300, evaluate_every=None, checkpoint_every=None)) as loop:
