@@ -13,7 +13,10 @@ from typing import Any
 
 
 class UnknownEventError(ValueError):
-    """The text names no event the agent knows; the message lists the ones it does."""
+    """The text names no event the agent knows; the message lists the ones it does.
+    ``role``: ``"consequent"`` or ``"antecedent"`` when :func:`report` looked it up."""
+
+    role: str | None = None
 
 
 def normalise(text: str) -> str:
@@ -93,8 +96,8 @@ def report(agent, consequent: str | None = None, antecedent: str | None = None,
     consequent, antecedent = consequent or None, antecedent or None  # "" as not given
     if consequent is None and antecedent is None:
         raise UnknownEventError("give a consequent or an antecedent (or both)")
-    e2 = None if consequent is None else find_event(agent, consequent)
-    e1 = None if antecedent is None else find_event(agent, antecedent)
+    e2 = _find(agent, consequent, "consequent")
+    e1 = _find(agent, antecedent, "antecedent")
     rows = judge(agent, e2, e1, min_successes)
     p = agent.params
     return {
@@ -110,6 +113,16 @@ def report(agent, consequent: str | None = None, antecedent: str | None = None,
         "pairs_found": len(rows),
         "pairs": rows[:top],
     }
+
+
+def _find(agent, text: str | None, role: str) -> int | None:
+    if text is None:
+        return None
+    try:
+        return find_event(agent, text)
+    except UnknownEventError as error:
+        error.role = role
+        raise
 
 
 def _best_predictor(model, event) -> dict | None:

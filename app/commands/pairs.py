@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from app.pairs import UnknownEventError, find_event, report
+    from app.pairs import UnknownEventError, report
 
     if not args.consequent and not args.antecedent:
         raise CommandError("give --consequent or --antecedent (or both)")
@@ -46,13 +46,10 @@ def run(args: argparse.Namespace) -> int:
     if args.min_successes < 0:
         raise CommandError(f"--min-successes must be 0 or more, not {args.min_successes}")
     agent, path = load_agent_checkpoint(args.checkpoint)
-    for option, text in (("--consequent", args.consequent), ("--antecedent", args.antecedent)):
-        try:
-            if text:
-                find_event(agent, text)
-        except UnknownEventError as error:
-            raise CommandError(f"{option}: {error}") from None
-    data = report(agent, args.consequent, args.antecedent, args.top, args.min_successes)
+    try:
+        data = report(agent, args.consequent, args.antecedent, args.top, args.min_successes)
+    except UnknownEventError as error:
+        raise CommandError(f"--{error.role}: {error}") from None
     if args.json:
         print(json.dumps({"checkpoint": str(path), **data}, indent=2, ensure_ascii=False))
         return 0
