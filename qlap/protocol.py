@@ -32,6 +32,14 @@ class VariableSpec:
     low: float
     high: float
     values: tuple[float, ...] = ()
+    replaceable: bool = False
+    """The reading measures an object the world may replace (the block): on a step whose
+    reading carries :data:`REPLACED`, its value changes without an event."""
+
+
+REPLACED = "replaced"
+"""A reading's key (value 1.0) on the first step of a new object (a reset, a new block): the
+``replaceable`` variables' readings belong to it, so their jump is no change of anything."""
 
 
 Reading = Mapping[str, float]

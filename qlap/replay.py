@@ -27,6 +27,7 @@ class Replay:
 
     values: np.ndarray  # [row, column of Model.order] value index
     known: np.ndarray  # [row, column] whether the value was observed
+    fresh: np.ndarray  # [row, column] the reading is a new object's: no event there
     continuous: np.ndarray  # [row, Model.learnable] readings
     # event -> cumulative count of its onsets (index i: onsets in rows < i), built once
     _onset_sums: dict = field(default_factory=dict, compare=False, repr=False)
@@ -46,13 +47,17 @@ class Replay:
         missing = np.full(n, np.nan)
         values = np.zeros((n, len(model.order)), dtype=np.int64)
         known = np.zeros((n, len(model.order)), dtype=bool)
+        fresh = np.zeros((n, len(model.order)), dtype=bool)
+        replaced = history.replaced_rows()
         for name in model.order:
             variable = model.variables[name]
             x = readings.get(variable.source, missing)
             column = model.column[name]
+            if variable.source in model._replaceable:
+                fresh[:, column] = replaced
             if variable.kind == DIRECTION:
                 change = np.diff(x, prepend=np.nan)
-                ok = ~np.isnan(change)
+                ok = ~np.isnan(change) & ~fresh[:, column]
                 index = variable.direction_indices(np.nan_to_num(change))
             else:
                 ok = ~np.isnan(x)
@@ -63,7 +68,7 @@ class Replay:
             [readings.get(model.variables[name].source, missing) for name in model.learnable],
             axis=1,
         ) if model.learnable else np.zeros((n, 0))
-        return cls(values, known, continuous)
+        return cls(values, known, fresh, continuous)
 
     def holds(self, model, event) -> np.ndarray | None:
         """Per row, whether ``event``'s value held (None: the value no longer exists)."""
@@ -79,9 +84,10 @@ class Replay:
         holds = self.holds(model, event)
         if holds is None or len(holds) < 2:
             return np.zeros(0, dtype=np.int64)
-        known = self.known[:, model.column[event.variable]]
+        column = model.column[event.variable]
+        known = self.known[:, column]
         before = np.concatenate([[True], holds[:-1] | ~known[:-1]])
-        return np.flatnonzero(holds & ~before)
+        return np.flatnonzero(holds & ~before & ~self.fresh[:, column])
 
     def longest_run(self, model, name: str, index: int) -> int:
         """The most steps in a row, over the history, that variable ``name`` held the value

@@ -29,6 +29,15 @@ class Variable:
     low: float
     high: float
     values: tuple[float, ...] = ()
+    replaceable: bool = False
+    """Whether the reading measures the block, which the world replaces (so its value may
+    jump from one block to the next: no change of the block, see :data:`REPLACED`)."""
+
+
+REPLACED = "replaced"
+"""A key a reading carries (value 1.0) on the first step of a new block: a reset, or a block
+replaced after it fell or left the hand's reach.  Its ``replaceable`` variables then read the
+new block, so their change from the last reading is no event."""
 
 
 class UnknownVariableError(ValueError):
@@ -56,24 +65,27 @@ VARIABLES: tuple[Variable, ...] = (
         "continuous",
         REACH_X[0] + _HALF_HAND - _BLOCK_SPAN_X[1],
         REACH_X[1] + _HALF_HAND - _BLOCK_SPAN_X[0],
+        replaceable=True,
     ),
     Variable(
         "x_lr",
         "continuous",
         REACH_X[0] - _HALF_HAND - _BLOCK_SPAN_X[1],
         REACH_X[1] - _HALF_HAND - _BLOCK_SPAN_X[0],
+        replaceable=True,
     ),
     Variable(
         "y_tb",
         "continuous",
         REACH_Y[0] + _HALF_HAND - _BLOCK_SPAN_Y[1],
         REACH_Y[1] + _HALF_HAND - _BLOCK_SPAN_Y[0],
+        replaceable=True,
     ),
-    Variable("z_f", "continuous", -0.5, TABLE_HEIGHT + 2 * BLOCK_HEIGHT),
-    Variable("bang", "nominal", 0.0, 1.0, (0.0, 1.0)),
-    Variable("e_l", "continuous", _BLOCK_SPAN_X[0] + 5.0, _BLOCK_SPAN_X[1] + 5.0),
-    Variable("e_r", "continuous", 5.0 - _BLOCK_SPAN_X[1], 5.0 - _BLOCK_SPAN_X[0]),
-    Variable("e_t", "continuous", 5.0 - _BLOCK_SPAN_Y[1], 5.0 - _BLOCK_SPAN_Y[0]),
+    Variable("z_f", "continuous", -0.5, TABLE_HEIGHT + 2 * BLOCK_HEIGHT, replaceable=True),
+    Variable("bang", "nominal", 0.0, 1.0, (0.0, 1.0), replaceable=True),
+    Variable("e_l", "continuous", _BLOCK_SPAN_X[0] + 5.0, _BLOCK_SPAN_X[1] + 5.0, replaceable=True),
+    Variable("e_r", "continuous", 5.0 - _BLOCK_SPAN_X[1], 5.0 - _BLOCK_SPAN_X[0], replaceable=True),
+    Variable("e_t", "continuous", 5.0 - _BLOCK_SPAN_Y[1], 5.0 - _BLOCK_SPAN_Y[0], replaceable=True),
 )
 """Every variable, in the order of readings and of the Gymnasium observation."""
 

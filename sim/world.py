@@ -58,6 +58,7 @@ from sim.geometry import QuaternionXYZW, Vector3, box_extent, relations
 from sim.placement import in_reach, random_block, random_hand_position
 from sim.variables import (
     MOTOR_NAMES,
+    REPLACED,
     VARIABLE_NAMES,
     Variable,
     check_sensor_names,
@@ -218,6 +219,7 @@ class World:
         self._block_half = tuple(extent / 2 for extent in block_size(self.block_length))
         self._block = create_block(client, self.block_length, position)
         self._block_pose: Pose = (position, IDENTITY_XYZW)
+        self._new_block = True
         self._steps_out_of_reach = 0
         self.scene_version += 1
 
@@ -290,7 +292,15 @@ class World:
             self.block_moved_steps += 1
         self._block_pose = pose
         low, high = box_extent(pose[0], pose[1], self._block_half)
-        x_rl, x_lr, y_tb, z_f, e_l, e_r, e_t = relations(hand_x, hand_y, low, high)
+        # The block's x and y sides from its centre and its own size (as if upright): the
+        # corners of a tipping block sweep outward, and read from its tilted bounds it would
+        # seem to move toward both side edges at once as it falls (README, *The world*).
+        # z_f stays the lowest corner's height, so a tipping block is seen to start falling.
+        centre, half = pose[0], self._block_half
+        upright_low = tuple(centre[i] - half[i] for i in range(3))
+        upright_high = tuple(centre[i] + half[i] for i in range(3))
+        x_rl, x_lr, y_tb, _, e_l, e_r, e_t = relations(hand_x, hand_y, upright_low, upright_high)
+        z_f = low[2]
         self._bang = bang = z_f < BANG_HEIGHT
         if bang or in_reach(low, high):
             self._steps_out_of_reach = 0
@@ -310,9 +320,13 @@ class World:
             "e_r": round(e_r, SENSOR_DECIMALS),
             "e_t": round(e_t, SENSOR_DECIMALS),
         }
-        if self._all_visible:
-            return reading
-        return {name: reading[name] for name in self.variable_names}
+        if not self._all_visible:
+            reading = {name: reading[name] for name in self.variable_names}
+        if self._new_block:
+            # the block's readings jump to a new block: no change of the one tracked
+            reading[REPLACED] = 1.0
+            self._new_block = False
+        return reading
 
     # -- state for observers ---------------------------------------------------------------
 

@@ -311,3 +311,38 @@ def test_retirement_steps_let_a_retired_pair_come_back():
         assert up not in {(d.antecedent, d.consequent) for d in m.learn_dbns(6999)}
         assert up in {(d.antecedent, d.consequent) for d in m.learn_dbns(7000)}
         assert m.retired == set() and m.retired_at == {}
+
+
+REPLACEABLE_SPECS = [
+    VariableSpec("u", "motor", -1, 1),
+    VariableSpec("h", "continuous", -10, 10),
+    VariableSpec("b", "continuous", -10, 10, replaceable=True),
+    VariableSpec("bang", "nominal", 0, 1, (0.0, 1.0), replaceable=True),
+]
+
+
+def test_a_new_object_s_readings_make_no_events_and_no_crossings():
+    """A reading flagged ``replaced`` (a new block) changes the replaceable variables' values
+    silently: no events, no direction of change, no landmark crossing in the history."""
+    model = Model(REPLACEABLE_SPECS, Params())
+    model.add_landmark("b", 0.0)
+    model.sense(1, {"h": 1.0, "b": -3.0, "bang": 0.0})
+    model.act(1, {"u": 0.5})
+    model.sense(2, {"h": 1.5, "b": -3.0, "bang": 1.0})
+    model.act(2, {"u": 0.5})
+    events = model.sense(3, {"h": 2.0, "b": 4.0, "bang": 0.0, "replaced": 1.0})
+    assert [str(e) for e in events] == []  # h' was already + ; b, b' and bang are silent
+    assert (model.value("b"), model.value("b'"), model.value("bang")) == (2, 1, 0)
+    model.act(3, {"u": 0.5})
+    assert [str(e) for e in model.sense(4, {"h": 2.5, "b": 5.0, "bang": 0.0})] == ["b'→+"]
+    model.act(4, {"u": 0.5})
+    assert model.history.replaced_rows().tolist() == [False, False, True, False]
+
+
+def test_the_same_jump_without_the_flag_is_an_event():
+    model = Model(REPLACEABLE_SPECS, Params())
+    model.add_landmark("b", 0.0)
+    model.sense(1, {"h": 1.0, "b": -3.0, "bang": 1.0})
+    model.act(1, {"u": 0.5})
+    events = model.sense(2, {"h": 1.0, "b": 4.0, "bang": 0.0})
+    assert sorted(str(e) for e in events) == ["b'→+", "bang→0", "b→(0, +∞)"]

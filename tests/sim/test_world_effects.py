@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from sim.random_motors import random_motors
+from sim.variables import VARIABLE_NAMES
 from sim.world import World
 
 STEPS = 40_000
@@ -24,7 +25,7 @@ def babble() -> dict[str, np.ndarray]:
         rows = [world.reset()]
         rows += [world.step(m) for m in islice(random_motors(np.random.default_rng(0)), STEPS)]
         assert 20 <= world.replacement_reasons["fell"] <= 60
-    values = {name: np.array([row[name] for row in rows]) for name in rows[0]}
+    values = {name: np.array([row[name] for row in rows]) for name in VARIABLE_NAMES}
     for motor in ("u_x", "u_y"):
         values[motor] = np.append(values[motor][1:], values[motor][-1])
     return values

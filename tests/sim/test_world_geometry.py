@@ -21,8 +21,15 @@ def _corners(position, orientation_xyzw, size) -> np.ndarray:
     return np.asarray(position) + (signs * np.asarray(size)) @ rotation.T
 
 
-def _expected(hand_x: float, hand_y: float, corners: np.ndarray) -> dict[str, float]:
-    low, high = corners.min(axis=0), corners.max(axis=0)
+def _expected(
+    hand_x: float, hand_y: float, corners: np.ndarray, upright: np.ndarray | None = None
+) -> dict[str, float]:
+    """The readings: sides from ``upright`` (the block's corners as if untilted) when given,
+    the height above the floor from the lowest of ``corners``."""
+    lowest = corners.min(axis=0)[2]
+    sides = corners if upright is None else upright
+    low, high = sides.min(axis=0), sides.max(axis=0)
+    low = (low[0], low[1], lowest)
     return {
         "x_rl": (hand_x + 0.4) - low[0],
         "x_lr": (hand_x - 0.4) - high[0],
@@ -42,6 +49,8 @@ def test_relations_of_a_block_turned_a_quarter_turn() -> None:
 
 
 def test_readings_equal_the_geometry_of_the_poses_while_babbling() -> None:
+    """The block's sides are read from its centre and size (a tipping block's tilted corners
+    would seem to move toward both side edges), its height from its lowest corner."""
     rng = np.random.default_rng(11)
     checked = tipped = 0
     with World(seed=5) as world:
@@ -53,8 +62,10 @@ def test_readings_equal_the_geometry_of_the_poses_while_babbling() -> None:
             if world.block_on_floor:
                 continue
             position, orientation = world.block_pose()
-            corners = _corners(position, orientation, (world.block_length, 1.0, 1.0))
-            expected = _expected(*world.hand_position(), corners)
+            size = (world.block_length, 1.0, 1.0)
+            corners = _corners(position, orientation, size)
+            upright = _corners(position, (0.0, 0.0, 0.0, 1.0), size)
+            expected = _expected(*world.hand_position(), corners, upright)
             # the sensors resolve 10⁻³ units (SENSOR_DECIMALS): readings are rounded to it
             assert {n: reading[n] for n in expected} == pytest.approx(expected, abs=5.0001e-4)
             assert all(reading[n] == round(reading[n], 3) for n in expected)

@@ -19,7 +19,25 @@ def test_variables_are_named_exactly_as_in_the_paper() -> None:
         assert sum(kind == "continuous" for kind in kinds.values()) == 9
         bang = world.variables[ALL.index("bang")]
         assert (bang.low, bang.high, bang.values) == (0.0, 1.0, (0.0, 1.0))
-        assert tuple(world.reset()) == ALL
+        # the first reading is a new block's: it carries the flag (sim.variables.REPLACED)
+        assert tuple(world.reset()) == (*ALL, "replaced")
+        assert "replaced" not in world.step((0.0, 0.0))
+
+
+def test_the_block_s_readings_are_replaceable_and_flagged_when_a_new_block_comes() -> None:
+    with World(seed=0) as world:
+        replaceable = [v.name for v in world.variables if v.replaceable]
+        assert replaceable == ["x_rl", "x_lr", "y_tb", "z_f", "bang", "e_l", "e_r", "e_t"]
+        world.reset()
+        flagged = []
+        for step in range(4000):
+            motors = (1.0 if (step // 60) % 2 else -1.0, 1.0 if step % 200 < 100 else -1.0)
+            reading = world.step(motors)
+            if "replaced" in reading:
+                assert reading["replaced"] == 1.0
+                flagged.append(world.blocks_replaced)
+        assert world.blocks_replaced >= 1
+        assert flagged == list(range(1, world.blocks_replaced + 1))
 
 
 def test_variables_have_the_fields_of_qlaps_variable_spec() -> None:
@@ -37,7 +55,7 @@ def test_hiding_bang_and_z_f_removes_exactly_those_two() -> None:
     with World(seed=0, hidden=("bang", "z_f")) as world:
         expected = tuple(n for n in ALL if n not in ("bang", "z_f"))
         assert world.variable_names == expected
-        assert tuple(world.reset()) == expected
+        assert tuple(world.reset()) == (*expected, "replaced")
         assert tuple(world.step((0.3, 0.1))) == expected
         assert world.hidden == ("z_f", "bang")
 
@@ -69,5 +87,7 @@ def test_a_reading_matches_the_variable_ranges_while_babbling() -> None:
         for step in range(2000):
             if step % 12 == 0:
                 motors = rng.uniform(-1.0, 1.0, 2)
-            for name, value in world.step(motors).items():
+            reading = world.step(motors)
+            for name in world.variable_names:
+                value = reading[name]
                 assert bounds[name][0] <= value <= bounds[name][1], (name, value)
