@@ -13,7 +13,7 @@ import importlib
 import sys
 
 COMMANDS = (
-    "world", "inspect", "chain", "run", "probe", "pairs", "serve", "experiment", "report",
+    "world", "inspect", "chain", "run", "probe", "pairs", "ladder", "serve", "experiment", "report",
     "bench",
 )
 
