@@ -52,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
         try:
             seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
         except ValueError:
-            raise CommandError(f"--seeds takes comma-separated integers, not {args.seeds!r}")
+            raise CommandError(
+                f"--seeds takes comma-separated integers, not {args.seeds!r}") from None
         params = parse_overrides(args.overrides)
         jobs = [(seed, args.steps, params, args.probe) for seed in seeds]
         if args.workers == 1 or len(jobs) == 1:
@@ -118,8 +119,9 @@ def _world_text(world: dict | None) -> str:
     if not world:
         return "world: -"
     if "true_levels" in world:
+        levels = world["true_levels"].items()
         return "world: true levels " + ", ".join(
-            f"{k} {', '.join(str(v) for v in levels)}" for k, levels in world["true_levels"].items())
+            f"{k} {', '.join(str(v) for v in values)}" for k, values in levels)
     p = "-" if world["probability"] is None else f"{world['probability']:.2f}"
     return (f"world: {world['followed']} of {world['causes']} ({p}): {world['cause']} ⇒ "
             f"{world['effect']}")
@@ -167,7 +169,8 @@ def print_ladder(result: dict) -> None:
     if probe:
         print(f"  probe: reached {probe['reached']} of {probe['episodes']} (babbling "
               f"{probe['baseline_reached']}), reward {probe['reward']:+.2f} against "
-              f"{probe['baseline_reward']:+.2f}, paired difference {probe['paired_difference']:+.2f}")
+              f"{probe['baseline_reward']:+.2f}, paired difference "
+              f"{probe['paired_difference']:+.2f}")
     print()
 
 
