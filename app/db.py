@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import re
 import sqlite3
 import time
 from collections.abc import Callable, Mapping
@@ -134,9 +135,34 @@ def ensure_schema(db: sqlite_utils.Database) -> None:
             for column, kind in spec["columns"].items():
                 if column not in existing:  # a log written by an older version
                     db[name].add_column(column, kind)
+        _ensure_autoincrement(db, "runs")
         for table, columns in INDEXES:
             db[table].create_index(columns, if_not_exists=True)
         db["runs"].create_index(["study_id"], if_not_exists=True)
+
+
+def _ensure_autoincrement(db: sqlite_utils.Database, table: str) -> None:
+    """Give ``table``'s integer key AUTOINCREMENT, so an id is never handed out twice (a
+    bookmark of a deleted run must not show a newer one).  A table made without it (a new one
+    by sqlite-utils, or a log of an older version) is rebuilt with its rows and ids kept."""
+    sql = db.execute("select sql from sqlite_master where type = 'table' and name = ?",
+                     [table]).fetchone()[0]
+    if "AUTOINCREMENT" in sql.upper():
+        return
+    key = re.compile(r"(\[id\]|\"id\"|\bid\b)\s+INTEGER\s+PRIMARY\s+KEY", re.IGNORECASE)
+    if not key.search(sql):
+        raise RuntimeError(f"table {table} has no integer id key: {sql}")
+    rebuilt = key.sub(r"\1 INTEGER PRIMARY KEY AUTOINCREMENT", sql, count=1)
+    rebuilt = rebuilt.replace(f"[{table}]", f"[{table}_new]", 1).replace(
+        f'"{table}"', f'"{table}_new"', 1)
+    if f"{table}_new" not in rebuilt:
+        rebuilt = re.sub(rf"(CREATE TABLE\s+){table}\b", rf"\1{table}_new", rebuilt, count=1,
+                         flags=re.IGNORECASE)
+    db.execute(f"drop table if exists [{table}_new]")
+    db.execute(rebuilt)
+    db.execute(f"insert into [{table}_new] select * from [{table}]")
+    db.execute(f"drop table [{table}]")
+    db.execute(f"alter table [{table}_new] rename to [{table}]")
 
 
 def _dumps(value: Any) -> str | None:
@@ -329,10 +355,18 @@ class RunLog:
             rows.clear()
         self._steps.clear()
 
+    def discard_pending(self) -> None:
+        """Drop what is buffered (after a failed write, so a last status can still go in)."""
+        for rows in self._pending.values():
+            rows.clear()
+        self._steps.clear()
+
     def close(self) -> None:
-        """Flush and close the connection."""
-        self.flush()
-        self.db.close()
+        """Flush and close the connection (closed even when the flush fails)."""
+        try:
+            self.flush()
+        finally:
+            self.db.close()
 
 
 # --- readers ------------------------------------------------------------------------------
@@ -402,6 +436,27 @@ def metrics_json(
            "where run_id = ? and step > ? order by step limit ?)")
     row = db.execute(sql, [run_id, since, -1 if limit is None else limit]).fetchone()
     return row[0]
+
+
+def metrics_batch(
+    db: sqlite_utils.Database, run_id: int, since: int, limit: int,
+    fields: list[str] | None = None,
+) -> tuple[str, int, int | None]:
+    """Up to ``limit`` metrics rows with ``step > since`` as :func:`metrics_json` builds them,
+    with their count and last step: a live-update stream's next message, built in SQLite."""
+    columns = list(SCHEMA["metrics"]["columns"])
+    chosen = columns if not fields else fields
+    unknown = [name for name in chosen if name not in columns]
+    if unknown:
+        raise UnknownColumns("metrics", unknown)
+    pairs = ", ".join(
+        f"'{name}', json({name})" if name in JSON_COLUMNS else f"'{name}', {name}"
+        for name in chosen
+    )
+    sql = (f"select json_group_array(json_object({pairs})), count(*), max(step) from "
+           "(select * from metrics where run_id = ? and step > ? order by step limit ?)")
+    text, count, last = db.execute(sql, [run_id, since, limit]).fetchone()
+    return text, int(count), last
 
 
 def rows_of(db: sqlite_utils.Database, table: str, run_id: int, since: int = -1) -> list[dict]:

@@ -2,15 +2,20 @@
 
 :func:`create_app` builds the app; its lifespan starts the run manager (which marks runs left
 ``running`` by a dead process ``interrupted``) and, on the way out, stops every worker.  Named
-exceptions become JSON errors: unknown run 404, wrong state 409, too many runs 429, bad input
-422 with a message naming the field.  plotly.js comes from the installed ``plotly`` package, so
-the dashboard works offline.
+exceptions become JSON errors: unknown run 404, wrong state 409, a full process budget 429, bad
+input 422 with a message naming the field, a log that cannot be written 503 with SQLite's
+reason; anything else is a 500 whose body says only that (the traceback goes to the server's
+log).  Every request passes :class:`app.api.guard.Guard` first (Host, Origin, JSON bodies, the
+1 MB body limit, the token).  plotly.js comes from the installed ``plotly`` package, so the
+dashboard works offline.
 """
 
 from __future__ import annotations
 
 import asyncio
 import importlib
+import logging
+import sqlite3
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -21,12 +26,16 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
+from app.api.guard import Guard
 from app.db import RunNotFound, UnknownColumns
 from app.manager import (
+    DatabaseUnwritable,
     RunLimitReached,
     RunManager,
     RunNotActive,
     RunNotOwned,
+    RunNotResumable,
+    RunOfStudy,
     RunStillActive,
 )
 from app.pairs import UnknownEventError
@@ -38,9 +47,12 @@ PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.mi
 ROUTERS = ("app.api.runs", "app.api.metrics", "app.api.structure", "app.api.studies")
 ERROR_STATUS = {
     RunNotFound: 404, RunNotActive: 409, RunNotOwned: 409, RunStillActive: 409,
+    RunNotResumable: 409, RunOfStudy: 409,
     RunLimitReached: 429,
     RunConfigError: 422, UnknownColumns: 422, UnknownEventError: 422,
+    DatabaseUnwritable: 503,
 }
+LOG = logging.getLogger("qlap.api")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -54,7 +66,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for error_type, code in ERROR_STATUS.items():
         app.add_exception_handler(error_type, _named_error(code))
     app.add_exception_handler(RequestValidationError, _validation_error)
+    app.add_exception_handler(sqlite3.Error, _database_error)
+    app.add_exception_handler(Exception, _server_error)
+    app.add_middleware(Guard, settings=settings)
     _serve_files(app)
+    _health(app)
     return app
 
 
@@ -95,11 +111,41 @@ async def _validation_error(request: Request, error: RequestValidationError) -> 
     return JSONResponse({"detail": detail, "message": message}, status_code=422)
 
 
+async def _database_error(request: Request, error: sqlite3.Error) -> JSONResponse:
+    """A write the routers did themselves (a study's row) that failed: 503 with the reason."""
+    LOG.warning("%s %s: the log failed: %s", request.method, request.url.path, error)
+    manager = getattr(request.app.state, "manager", None)
+    if manager is not None:
+        manager.write_error = str(error)
+    return JSONResponse({"detail": f"the run log cannot be used now: {error}"}, status_code=503)
+
+
+async def _server_error(request: Request, error: Exception) -> JSONResponse:
+    """A bug: logged with its traceback; the answer names no file, path or line."""
+    LOG.error("%s %s failed", request.method, request.url.path, exc_info=error)
+    return JSONResponse({"detail": "internal server error (logged by the server)"},
+                        status_code=500)
+
+
 def _field(problem: dict) -> str:
     """``("body", "steps")`` → ``steps``; the body itself (not an object, bad JSON) → ``body``."""
     if problem.get("type") == "json_invalid":
         return "body"
     return ".".join(str(part) for part in problem["loc"] if part != "body") or "body"
+
+
+def _health(app: FastAPI) -> None:
+    @app.get("/api/health", tags=["health"])
+    def health(request: Request) -> dict:
+        """Whether the run log can be written (``writable``; else ``reason``), the processes in
+        use of the budget, and the open live-update streams."""
+        manager: RunManager = request.app.state.manager
+        manager.check_writable()
+        slots = getattr(request.app.state, "stream_slots", None)
+        return {"writable": manager.write_error is None, "reason": manager.write_error,
+                "processes": manager.budget_used(), "max_processes": manager.settings.max_runs,
+                "streams": slots.open if slots is not None else 0,
+                "max_streams": manager.settings.max_streams}
 
 
 def _serve_files(app: FastAPI) -> None:

@@ -2,17 +2,27 @@
 
 It creates the run row, spawns the worker, stops it (stop event, then terminate after
 ``stop_timeout``), reaps workers that die (``failed`` with their exit code when they could not
-log it themselves), enforces the concurrent-run limit and, on start, marks runs left ``running``
-by a dead process ``interrupted``.  :meth:`RunManager.shutdown` stops every worker and leaves
-no orphans.  Routers call it; they never touch processes.
+log it themselves), enforces one process budget (``QLAP_MAX_RUNS``) over its runs and the
+studies it starts, resumes runs from their checkpoints and, on start, marks runs left
+``running`` by a dead process ``interrupted``.  :meth:`RunManager.shutdown` stops every worker
+and leaves no orphans.  Routers call it; they never touch processes.
+
+A write to the log that fails (a full disk, a read-only database) never kills the manager: the
+run whose worker died is kept as *unsettled* and written ``failed`` with its reason on the next
+write that succeeds (the API shows it ``failed`` meanwhile), and the routers answer 503 with the
+reason (:class:`DatabaseUnwritable`) while writes fail.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import shutil
+import sqlite3
+import subprocess
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.process import BaseProcess
 from multiprocessing.synchronize import Event
@@ -23,7 +33,12 @@ from app.db import ACTIVE_STATUSES, RunLog, RunNotFound
 from app.processes import pid_alive
 from app.runloop import RunConfig
 from app.settings import Settings
-from app.worker import WorkerSpec, start_worker
+from app.worker import WorkerSpec, failure_reason, start_worker
+
+LOG = logging.getLogger("qlap.manager")
+WRITE_ERRORS = (sqlite3.Error, OSError)
+"""What a failed write to the log raises."""
+RESUMABLE_STATUSES = ("interrupted", "failed", "stopped")
 
 REAP_EVERY = 0.5
 """Seconds between looks at the workers for ones that died."""
@@ -32,11 +47,37 @@ STOP_WAIT = 2.0
 
 
 class RunLimitReached(RuntimeError):
-    """As many runs are going as the settings allow (``QLAP_MAX_RUNS``)."""
+    """The process budget (``QLAP_MAX_RUNS``) has no room: runs and studies share it."""
 
-    def __init__(self, limit: int):
-        super().__init__(f"{limit} run(s) already going, the most allowed (QLAP_MAX_RUNS)")
+    def __init__(self, limit: int, used: int | None = None, wanted: int = 1,
+                 studies: bool = False):
+        if not studies and wanted == 1:
+            text = f"{limit} run(s) already going, the most allowed (QLAP_MAX_RUNS)"
+        else:
+            text = (f"{used} of the {limit} processes allowed (QLAP_MAX_RUNS) are in use by runs "
+                    f"and studies; this needs {wanted}")
+        super().__init__(text)
         self.limit = limit
+
+
+class DatabaseUnwritable(RuntimeError):
+    """The log cannot be written now (HTTP 503), with SQLite's reason."""
+
+    def __init__(self, reason: str):
+        super().__init__(f"the run log cannot be written: {reason}")
+        self.reason = reason
+
+
+class RunNotResumable(RuntimeError):
+    """The run cannot be continued (wrong state, a study's run, no checkpoint)."""
+
+
+class RunOfStudy(RuntimeError):
+    """A study's run: it goes (and is deleted) with its study."""
+
+    def __init__(self, run_id: int, study_id: int):
+        super().__init__(f"run {run_id} is an agent of study {study_id}; it goes with its study")
+        self.run_id = run_id
 
 
 class RunNotActive(RuntimeError):
@@ -73,6 +114,8 @@ class Worker:
     run_id: int
     process: BaseProcess
     stop_event: Event
+    reason: object = None
+    """The shared array the worker leaves its failure reason in."""
 
 
 class RunManager:
@@ -81,14 +124,77 @@ class RunManager:
     def __init__(self, settings: Settings):
         self.settings = settings
         self.log = RunLog(settings.db_path)
-        self.interrupted = runlog.mark_interrupted(self.log.db, pid_alive)
+        self.write_error: str | None = None
+        """Why the last write to the log failed, until one succeeds."""
+        try:
+            self.interrupted = runlog.mark_interrupted(self.log.db, pid_alive)
+        except WRITE_ERRORS as error:
+            self.interrupted = []
+            self._failed_write(error)
         self._workers: dict[int, Worker] = {}
+        self._unsettled: dict[int, str] = {}
+        self._studies: dict[int, tuple[subprocess.Popen, int]] = {}
         self._lock = threading.RLock()
         self._closing = threading.Event()
         self._closed = False  # the log is closed (under the lock): background threads stop
         self._reaper = threading.Thread(target=self._reap_forever, name="qlap-reaper",
                                         daemon=True)
         self._reaper.start()
+
+    # --- writing -----------------------------------------------------------------------
+
+    def _failed_write(self, error: BaseException) -> DatabaseUnwritable:
+        self.write_error = str(error) or type(error).__name__
+        LOG.warning("the run log cannot be written: %s", self.write_error)
+        return DatabaseUnwritable(self.write_error)
+
+    def _write(self, action: Callable[[], object]) -> object:
+        """Do one write to the log: :class:`DatabaseUnwritable` (and :attr:`write_error` set)
+        when it fails, :attr:`write_error` cleared when it succeeds."""
+        try:
+            result = action()
+        except WRITE_ERRORS as error:
+            raise self._failed_write(error) from None
+        self.write_error = None
+        return result
+
+    # --- the process budget --------------------------------------------------------------
+
+    def budget_used(self) -> int:
+        """Processes counted against ``QLAP_MAX_RUNS``: this server's runs, the workers of the
+        studies it started, and the running agents of studies started elsewhere."""
+        with self._lock:
+            self._studies = {k: v for k, v in self._studies.items() if v[0].poll() is None}
+            own = len(self._workers) + sum(workers for _, workers in self._studies.values())
+            return own + self._foreign_study_agents()
+
+    def _foreign_study_agents(self) -> int:
+        placeholders = ",".join("?" for _ in ACTIVE_STATUSES)
+        rows = self.log.db.execute(
+            f"select study_id, pid from runs where study_id is not null and status in "
+            f"({placeholders})", list(ACTIVE_STATUSES)).fetchall()
+        return sum(1 for study_id, pid in rows
+                   if study_id not in self._studies and pid is not None and pid_alive(pid))
+
+    def _make_room(self, wanted: int) -> None:
+        used = self.budget_used()
+        if used + wanted > self.settings.max_runs:
+            raise RunLimitReached(self.settings.max_runs, used, wanted,
+                                  studies=used != len(self._workers))
+
+    def start_study(self, study_id: int, workers: int,
+                    spawn: Callable[[], subprocess.Popen]) -> subprocess.Popen:
+        """Start a study's process with ``spawn()`` if ``workers`` processes fit the budget
+        (:class:`RunLimitReached` otherwise); its workers count until it exits."""
+        with self._lock:
+            self.reap()
+            previous = self._studies.get(study_id)
+            if previous is not None and previous[0].poll() is None:
+                raise RunNotResumable(f"study {study_id} is running")
+            self._make_room(workers)
+            process = spawn()
+            self._studies[study_id] = (process, workers)
+            return process
 
     # --- starting ----------------------------------------------------------------------
 
@@ -97,28 +203,75 @@ class RunManager:
         """Create a run and spawn its worker.
 
         :class:`app.runloop.RunConfigError` for a bad config, :class:`RunLimitReached` beyond
-        the concurrent-run limit.
+        the process budget, :class:`DatabaseUnwritable` when the log cannot be written.
         """
         config.validate()
         with self._lock:
             self.reap()
-            if len(self._workers) >= self.settings.max_runs:
-                raise RunLimitReached(self.settings.max_runs)
-            run_id = self.log.create_run(config.to_dict(), name=name, study_id=study_id,
-                                         condition=condition, steps=config.steps)
-            spec = WorkerSpec(
-                run_id=run_id, db_path=str(self.settings.db_path), config=config,
-                checkpoint_dir=str(self.checkpoint_dir(run_id)),
-                log_every=self.settings.log_every, view=self.settings.view,
-                view_fps=self.settings.view_fps, parent_pid=os.getpid(),
-            )
-            try:
-                process, stop_event = start_worker(spec)
-            except Exception as error:
-                self.log.set_status(run_id, "failed", error=f"the worker did not start: {error}")
-                raise
-            self._workers[run_id] = Worker(run_id, process, stop_event)
+            self._make_room(1)
+            run_id = int(self._write(lambda: self.log.create_run(
+                config.to_dict(), name=name, study_id=study_id, condition=condition,
+                steps=config.steps)))
+            self._spawn(run_id, config, resume=False)
             return run_id
+
+    def _spawn(self, run_id: int, config: RunConfig, resume: bool) -> None:
+        spec = WorkerSpec(
+            run_id=run_id, db_path=str(self.settings.db_path), config=config,
+            checkpoint_dir=str(self.checkpoint_dir(run_id)),
+            log_every=self.settings.log_every, view=self.settings.view,
+            view_fps=self.settings.view_fps, parent_pid=os.getpid(), resume=resume,
+        )
+        try:
+            process, stop_event, reason = start_worker(spec)
+        except Exception as error:
+            LOG.exception("the worker of run %s did not start", run_id)
+            self._write(lambda: self.log.set_status(
+                run_id, "failed", error=f"the worker did not start: {type(error).__name__}"))
+            raise
+        self._workers[run_id] = Worker(run_id, process, stop_event, reason)
+
+    def resume(self, run_id: int) -> None:
+        """Continue an ``interrupted``, ``failed`` or ``stopped`` run from its newest checkpoint
+        in the same row: what it logged after that checkpoint is dropped (it is logged again).
+
+        :class:`RunNotResumable` (409) for a run in another state, a study's run or one without
+        a checkpoint; :class:`RunLimitReached` beyond the budget."""
+        from qlap.checkpoint import latest_checkpoint
+
+        with self._lock:
+            self.reap()
+            run = runlog.get_run(self.log.db, run_id)
+            if run_id in self._unsettled:
+                raise DatabaseUnwritable(self.write_error or "its failure is not written yet")
+            if run["study_id"] is not None:
+                raise RunNotResumable(f"run {run_id} is an agent of study {run['study_id']}; "
+                                      "resume the study")
+            if run["status"] not in RESUMABLE_STATUSES:
+                raise RunNotResumable(f"run {run_id} is {run['status']}; only an interrupted, "
+                                      "failed or stopped run can be resumed")
+            folder = self.checkpoint_dir(run_id)
+            latest = latest_checkpoint(folder) if folder.is_dir() else None
+            if latest is None:
+                raise RunNotResumable(f"run {run_id} has no checkpoint to resume from")
+            step = int(latest.name.split("-")[-1])
+            config = RunConfig.from_dict(run["config"])
+            if step >= config.steps:
+                raise RunNotResumable(f"run {run_id} has spent its {config.steps} steps")
+            self._make_room(1)
+            self._write(lambda: self._rewind(run_id, step, str(latest)))
+            self._spawn(run_id, config, resume=True)
+
+    def _rewind(self, run_id: int, step: int, checkpoint: str) -> None:
+        with self.log.db.atomic():
+            for table in ("metrics", "evaluations", "landmark_changes", "action_changes"):
+                self.log.db.execute(f"delete from {table} where run_id = ? and step > ?",
+                                    [run_id, step])
+            self.log.db.execute(
+                "delete from structures where run_id = ? and step > ?", [run_id, step])
+            self.log.db["runs"].update(run_id, {
+                "status": "created", "step": step, "checkpoint": checkpoint, "error": None,
+                "finished_at": None, "pid": None, "viser_port": None})
 
     def active(self) -> list[int]:
         """Ids of the runs whose workers are alive."""
@@ -130,11 +283,14 @@ class RunManager:
     def stop(self, run_id: int, wait: float = STOP_WAIT) -> bool:
         """Ask a run to stop; True when it has stopped within ``wait`` seconds.
 
-        A worker in the middle of an evaluation finishes it first; one still going after
-        ``stop_timeout`` seconds is terminated (and marked ``failed``) by a background thread.
+        The row says ``stopping`` at once.  A worker in the middle of an evaluation finishes it
+        first; one still going after ``stop_timeout`` seconds is terminated (and marked
+        ``failed``) by a background thread.
         """
         with self._lock:
             worker = self._workers.get(run_id)
+            if run_id in self._unsettled:
+                raise DatabaseUnwritable(self.write_error or "its failure is not written yet")
             run = runlog.get_run(self.log.db, run_id)
             if run["status"] not in ACTIVE_STATUSES:
                 raise RunNotActive(run_id, run["status"])
@@ -142,6 +298,11 @@ class RunManager:
                 raise RunNotOwned(run_id, run["study_id"])
             first_request = not worker.stop_event.is_set()
             worker.stop_event.set()
+            if first_request:
+                try:
+                    self._write(lambda: self._mark_stopping(run_id))
+                except DatabaseUnwritable:
+                    pass  # the worker stops all the same; its last write says how it ended
         worker.process.join(wait)
         if not worker.process.is_alive():
             self.reap()
@@ -150,6 +311,11 @@ class RunManager:
             threading.Thread(target=self._join, args=(worker, self.settings.stop_timeout),
                              name=f"qlap-stop-{run_id}", daemon=True).start()
         return False
+
+    def _mark_stopping(self, run_id: int) -> None:
+        with self.log.db.atomic():
+            self.log.db.execute("update runs set status = 'stopping' where id = ? and status in "
+                                "('created', 'running')", [run_id])
 
     def _join(self, worker: Worker, timeout: float) -> None:
         worker.process.join(timeout)
@@ -169,7 +335,10 @@ class RunManager:
             elsewhere = run["pid"] is not None and pid_alive(run["pid"])
             if run_id in self._workers or (run["status"] in ACTIVE_STATUSES and elsewhere):
                 raise RunStillActive(run_id, run["status"])
-            runlog.delete_run(self.log.db, run_id)
+            if run["study_id"] is not None:
+                raise RunOfStudy(run_id, run["study_id"])
+            self._write(lambda: runlog.delete_run(self.log.db, run_id))
+            self._unsettled.pop(run_id, None)
             shutil.rmtree(self.checkpoint_dir(run_id), ignore_errors=True)
 
     def checkpoint_dir(self, run_id: int) -> Path:
@@ -195,27 +364,65 @@ class RunManager:
     # --- reaping -----------------------------------------------------------------------
 
     def reap(self) -> list[int]:
-        """Forget workers that exited; mark ``failed`` those that died without saying why."""
+        """Forget workers that exited; mark ``failed`` those that died without saying why (with
+        the reason the worker left, else its exit code).  A failed write keeps the run
+        *unsettled*: it is written at the next reap that can write."""
         with self._lock:
             if self._closed:
                 return []
             gone = [w for w in self._workers.values() if not w.process.is_alive()]
             for worker in gone:
                 del self._workers[worker.run_id]
-                self._settle(worker)
+                code = worker.process.exitcode
+                self._unsettled[worker.run_id] = (
+                    failure_reason(worker.reason)
+                    or f"the worker process died (exit code {code})")
+            self._settle()
             return [w.run_id for w in gone]
 
-    def _settle(self, worker: Worker) -> None:
-        try:
-            run = runlog.get_run(self.log.db, worker.run_id)
-        except RunNotFound:
+    def unsettled(self, run_id: int) -> str | None:
+        """The failure reason of a run whose worker died but whose row is not written yet."""
+        with self._lock:
+            return self._unsettled.get(run_id)
+
+    def _settle(self) -> None:
+        for run_id, reason in list(self._unsettled.items()):
+            try:
+                run = runlog.get_run(self.log.db, run_id)
+                if run["status"] in ACTIVE_STATUSES:
+                    self._write(lambda: self.log.set_status(run_id, "failed", error=reason))
+            except RunNotFound:
+                pass
+            except DatabaseUnwritable:
+                return  # later, in this order
+            except WRITE_ERRORS as error:  # a read failed too
+                self._failed_write(error)
+                return
+            del self._unsettled[run_id]
+
+    def check_writable(self) -> None:
+        """Try one small write when the last one failed, so :attr:`write_error` clears once the
+        log can be written again."""
+        if self.write_error is None:
             return
-        if run["status"] in ACTIVE_STATUSES:
-            code = worker.process.exitcode
-            self.log.set_status(worker.run_id, "failed",
-                                error=f"the worker process died (exit code {code})")
+        with self._lock:
+            if self._closed:
+                return
+            try:
+                self._write(self._probe)
+            except DatabaseUnwritable:
+                pass
+
+    def _probe(self) -> None:
+        db = self.log.db
+        with db.atomic():
+            version = db.execute("pragma user_version").fetchone()[0]
+            db.execute(f"pragma user_version = {int(version)}")
 
     def _reap_forever(self) -> None:
         while not self._closing.wait(REAP_EVERY):
-            self.reap()
-
+            try:
+                self.reap()
+                self.check_writable()
+            except Exception:  # the reaper must outlive anything one look raises
+                LOG.exception("the reaper's look at the workers failed; it goes on")

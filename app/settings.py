@@ -9,6 +9,11 @@
 | ``QLAP_VIEW`` | ``1`` | ``0`` runs workers without the viser 3D view |
 | ``QLAP_VIEW_FPS`` | ``30`` | most frames a second the 3D view sends, in wall time |
 | ``QLAP_STOP_TIMEOUT`` | ``60`` | seconds a stopping worker gets before it is terminated |
+| ``QLAP_MAX_STREAMS`` | ``32`` | most live-update streams open at once (more → HTTP 429) |
+| ``QLAP_TOKEN`` | none | when set, every ``/api`` request needs it (``Authorization: Bearer``, or the
+  cookie the dashboard gets from ``/?token=…``) |
+| ``QLAP_ALLOWED_HOSTS`` | none | comma-separated host names accepted in ``Host`` besides the
+  loopback names (``*`` accepts any) |
 """
 
 from __future__ import annotations
@@ -41,10 +46,19 @@ class Settings:
     """Most 3D frames a second, in wall time (``QLAP_VIEW_FPS``)."""
     stop_timeout: float = 60.0
     """Seconds a stopping worker gets before it is terminated (``QLAP_STOP_TIMEOUT``)."""
+    max_streams: int = 32
+    """Most live-update streams open at once (``QLAP_MAX_STREAMS``)."""
+    token: str | None = None
+    """When set, the secret every ``/api`` request must carry (``QLAP_TOKEN``)."""
+    allowed_hosts: tuple[str, ...] = ()
+    """Host names accepted besides the loopback ones (``QLAP_ALLOWED_HOSTS``; ``*``: any)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "db_path", Path(self.db_path))
         object.__setattr__(self, "data_dir", Path(self.data_dir))
+        object.__setattr__(self, "allowed_hosts",
+                           tuple(h.strip().lower() for h in self.allowed_hosts if h.strip()))
+        object.__setattr__(self, "token", self.token or None)
 
     @property
     def checkpoint_root(self) -> Path:
@@ -71,6 +85,9 @@ class Settings:
             view=_flag(env, "QLAP_VIEW", True),
             view_fps=float(_positive_int(env, "QLAP_VIEW_FPS", 30)),
             stop_timeout=float(_positive_int(env, "QLAP_STOP_TIMEOUT", 60)),
+            max_streams=_positive_int(env, "QLAP_MAX_STREAMS", 32),
+            token=env.get("QLAP_TOKEN") or None,
+            allowed_hosts=tuple(env.get("QLAP_ALLOWED_HOSTS", "").split(",")),
         )
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import sys
 import time
 import traceback
 from collections.abc import Mapping
@@ -45,6 +46,8 @@ class WorkerSpec:
     view: bool = True
     view_fps: float = 30.0
     parent_pid: int | None = None
+    resume: bool = False
+    """Continue from the newest checkpoint in ``checkpoint_dir`` (``POST .../resume``)."""
 
 
 class Watch:
@@ -131,26 +134,52 @@ class Recorder:
         self.action_status = now
 
 
-def run_worker(spec: WorkerSpec, stop_event: Event | None = None) -> str:
-    """Run one run to its end and return its final status (the target of a spawned process)."""
-    log = RunLog(spec.db_path)
-    log.update_run(spec.run_id, pid=os.getpid())
-    loop = view = None
+def run_worker(spec: WorkerSpec, stop_event: Event | None = None,
+               reason: Any = None) -> str:
+    """Run one run to its end and return its final status (the target of a spawned process).
+
+    A crash is logged as the run's ``failed`` status with a one-line reason (the traceback goes
+    to stderr, never into the log the API shows).  When even that write fails (a full disk, a
+    read-only database) the reason goes into ``reason`` (a shared byte array, when given) and
+    the run manager writes it once it can."""
+    log = loop = view = None
     try:
+        log = RunLog(spec.db_path)
+        log.update_run(spec.run_id, pid=os.getpid())
         checkpoints = Path(spec.checkpoint_dir) if spec.checkpoint_dir else None
-        loop = RunLoop(spec.config, checkpoint_dir=checkpoints)
+        loop = RunLoop(spec.config, checkpoint_dir=checkpoints, resume=spec.resume)
         view = _open_view(spec, loop, log)
         log.set_status(spec.run_id, "running")
         status = _drive(spec, loop, view, log, Watch(stop_event, spec.parent_pid))
         log.set_status(spec.run_id, status)
         return status
     except BaseException as error:  # a crash of any kind must reach the log
-        log.set_status(spec.run_id, "failed", error=_describe(error))
+        traceback.print_exception(error, file=sys.stderr)
+        _record_failure(spec, log, _describe(error), reason)
         if isinstance(error, Exception):
             return "failed"
         raise
     finally:
         _close(view, loop, log)
+
+
+def _record_failure(spec: WorkerSpec, log: RunLog | None, text: str, reason: Any) -> None:
+    if reason is not None:
+        _put_reason(reason, text)
+    if log is None:
+        return
+    log.discard_pending()  # the write that failed must not fail the status write too
+    try:
+        log.set_status(spec.run_id, "failed", error=text)
+    except Exception as error:
+        if reason is not None:
+            _put_reason(reason, f"{text}; the log could not be written either: {error}")
+
+
+def _put_reason(reason: Any, text: str) -> None:
+    data = text.encode("utf-8", "replace")[: len(reason) - 1]
+    reason[: len(data)] = data
+    reason[len(data)] = 0
 
 
 def _open_view(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> Any:
@@ -221,35 +250,51 @@ def _focus(loop: RunLoop) -> dict[str, Any]:
 
 
 def _describe(error: BaseException) -> str:
-    text = "".join(traceback.format_exception(error))
-    return f"{type(error).__name__}: {error}\n\n{text[-4000:]}"
+    """``Type: message`` (one line, at most 500 characters): what the API shows."""
+    text = f"{type(error).__name__}: {error}".replace("\n", " ")
+    return text if len(text) <= 500 else text[:497] + "..."
 
 
-def _close(view: Any, loop: Any, log: RunLog) -> None:
-    for closer in (getattr(view, "close", None), getattr(loop, "close", None)):
+def _close(view: Any, loop: Any, log: RunLog | None) -> None:
+    for closer in (getattr(view, "close", None), getattr(loop, "close", None),
+                   getattr(log, "close", None)):
         if closer is not None:
             try:
                 closer()
             except Exception:  # closing must not hide the run's own outcome
                 pass
-    log.close()
 
 
-def worker_main(spec: WorkerSpec, stop_event: Event) -> None:
+def worker_main(spec: WorkerSpec, stop_event: Event, reason: Any = None) -> None:
     """A spawned worker's entry point: Ctrl-C reaches the whole process group, but only the
     parent decides when a run stops (it sets the stop event), so the worker ignores SIGINT."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    run_worker(spec, stop_event)
+    run_worker(spec, stop_event, reason)
+
+
+REASON_BYTES = 2048
+"""Size of the shared array a worker leaves its failure reason in."""
 
 
 def start_worker(
     spec: WorkerSpec, context: BaseContext | None = None
-) -> tuple[BaseProcess, Event]:
-    """Spawn a worker process for ``spec`` and return it with its stop event."""
+) -> tuple[BaseProcess, Event, Any]:
+    """Spawn a worker process for ``spec``; return it, its stop event and its reason array
+    (:func:`failure_reason` reads it)."""
     context = context or multiprocessing.get_context("spawn")
     stop_event = context.Event()
+    reason = context.Array("c", REASON_BYTES, lock=False)
     process = context.Process(
-        target=worker_main, args=(spec, stop_event), name=f"qlap-run-{spec.run_id}", daemon=True
+        target=worker_main, args=(spec, stop_event, reason), name=f"qlap-run-{spec.run_id}",
+        daemon=True,
     )
     process.start()
-    return process, stop_event
+    # the child unpickles both at start: they must outlive a caller that drops them (`_`)
+    process.qlap_shared = (stop_event, reason)
+    return process, stop_event, reason
+
+
+def failure_reason(reason: Any) -> str | None:
+    """What a worker left in its reason array, or ``None``."""
+    text = bytes(reason.value).decode("utf-8", "replace") if reason is not None else ""
+    return text or None

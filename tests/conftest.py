@@ -65,7 +65,7 @@ def app_settings(tmp_path: Path):
     from app.settings import Settings
 
     return Settings(db_path=tmp_path / "qlap.db", data_dir=tmp_path, max_runs=2, log_every=200,
-                    view=False, stop_timeout=30.0)
+                    view=False, stop_timeout=30.0, allowed_hosts=("testserver",))
 
 
 @pytest.fixture

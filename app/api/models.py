@@ -2,13 +2,41 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+import math
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, field_validator, model_validator
 
 from sim.variables import SENSOR_NAMES
 
 MAX_STEPS = 100_000_000
+MAX_PARAM = 1e9
+"""Largest magnitude of a numeric parameter."""
+UNIT_PARAMS = ("probability", "reliability", "rate", "epsilon", "discount", "agreement",
+               "min_plan_success", "plan_choice_floor", "min_reliability_gain")
+"""Parameters whose name holds one of these are fractions: in [0, 1]."""
+Int = StrictInt
+"""An integer, never a boolean or a string of digits."""
+
+
+def check_param_range(name: str, value: Any, default: Any) -> None:
+    """The API's range of a ``params`` value (README, "Security and reliability"): a number is
+    finite and at most 1e9 in size; one whose default is not negative may not be negative,
+    an integer whose default is positive is at least 1, and a fraction (a name with
+    probability, reliability, rate, epsilon, discount, agreement …) lies in [0, 1].
+    ``ValueError`` naming the parameter otherwise."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return
+    if not math.isfinite(value) or abs(value) > MAX_PARAM:
+        raise ValueError(f"{name} must be a finite number of at most {MAX_PARAM:g} in size, "
+                         f"not {value!r}")
+    if isinstance(default, bool) or not isinstance(default, int | float) or default < 0:
+        return
+    low = 1 if isinstance(default, int) and default > 0 else 0
+    high = 1 if isinstance(default, float) and any(w in name for w in UNIT_PARAMS) else None
+    if value < low or (high is not None and value > high):
+        span = f"in [{low}, {high}]" if high is not None else f"at least {low}"
+        raise ValueError(f"{name} must be {span}, not {value!r}")
 
 
 class RunCreate(BaseModel):
@@ -17,25 +45,28 @@ class RunCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     name: str | None = Field(None, max_length=200, description="a label for the run list")
-    seed: int = Field(0, ge=0, le=2**32 - 1, description="seed of the world and the agent")
-    steps: int = Field(150_000, gt=0, le=MAX_STEPS, description="the run's step budget")
+    seed: Int = Field(0, ge=0, le=2**32 - 1, description="seed of the world and the agent")
+    steps: Int = Field(150_000, gt=0, le=MAX_STEPS, description="the run's step budget")
     hidden: list[str] = Field(
-        default_factory=list, description=f"variables hidden from the agent, of {SENSOR_NAMES}"
+        default_factory=list, max_length=len(SENSOR_NAMES) * 2,
+        description=f"variables hidden from the agent, of {SENSOR_NAMES}"
     )
-    reveal_at: int | None = Field(None, gt=0, description="step at which hidden ones appear")
+    reveal_at: Int | None = Field(None, gt=0, le=MAX_STEPS,
+                                  description="step at which hidden ones appear (≤ steps)")
     action_choice: Literal["random", "iac"] | None = Field(
         None, description="exploration choice (default: params.action_choice, random)")
-    evaluate_every: int | None = Field(
-        10_000, gt=0, description="steps between evaluations; null for none"
+    evaluate_every: Int | None = Field(
+        10_000, gt=0, le=MAX_STEPS, description="steps between evaluations; null for none"
     )
-    evaluation_episodes: int = Field(100, gt=0, le=10_000, description="episodes per evaluation")
+    evaluation_episodes: Int = Field(100, gt=0, le=10_000, description="episodes per evaluation")
     episode_end: Literal["task", "moved"] = Field(
         "task", description="evaluation episodes end on success or after 300 steps (task), or "
         "also once the block was moved and came to rest (moved: the paper's one stroke)")
     params: dict[str, Any] = Field(
-        default_factory=dict,
+        default_factory=dict, max_length=200,
         description="QLAP parameters to change (qlap.params.Params fields), e.g. "
-        '{"replay_history": true, "plan_choice": "state"}',
+        '{"replay_history": true, "plan_choice": "state"}; numbers finite and within range '
+        "(fractions in [0, 1], counts and sizes positive)",
     )
 
     @field_validator("params")
@@ -43,8 +74,18 @@ class RunCreate(BaseModel):
     def _known_params(cls, params: dict[str, Any]) -> dict[str, Any]:
         from qlap.params import Params
 
-        Params().with_overrides(params)  # ValueError naming the field: a 422
+        defaults = Params()
+        defaults.with_overrides(params)  # ValueError naming the field: a 422
+        for name, value in params.items():
+            check_param_range(name, value, getattr(defaults, name))
         return params
+
+    @model_validator(mode="after")
+    def _reveal_within_steps(self) -> RunCreate:
+        if self.reveal_at is not None and self.reveal_at > self.steps:
+            raise ValueError(f"reveal_at ({self.reveal_at}) must not be beyond steps "
+                             f"({self.steps})")
+        return self
 
     @field_validator("hidden")
     @classmethod

@@ -5,10 +5,10 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 import sqlite_utils
-from fastapi import APIRouter, Depends, Response, status
+from fastapi import APIRouter, Depends, Query, Response, status
 
 from app import db as runlog
-from app.api.deps import get_db, get_manager
+from app.api.deps import MAX_INT, RunId, error_responses, get_db, get_manager
 from app.api.models import Run, RunCreate, Variables
 from app.db import ACTIVE_STATUSES
 from app.manager import RunManager
@@ -16,13 +16,17 @@ from app.runloop import RunConfig
 from qlap.params import Params
 from sim.variables import SENSOR_NAMES
 
-router = APIRouter(prefix="/api", tags=["runs"])
+router = APIRouter(prefix="/api", tags=["runs"], responses=error_responses())
 Database = Annotated[sqlite_utils.Database, Depends(get_db)]
 Manager = Annotated[RunManager, Depends(get_manager)]
 
 
-def run_model(row: dict[str, Any]) -> Run:
-    """A run row as the API shows it, with the 3D view's URL while it runs."""
+def run_model(row: dict[str, Any], manager: RunManager | None = None) -> Run:
+    """A run row as the API shows it, with the 3D view's URL while it runs; a run whose worker
+    died but whose ``failed`` could not be written yet shows ``failed`` with the reason."""
+    reason = manager.unsettled(row["id"]) if manager is not None else None
+    if reason is not None and row["status"] in ACTIVE_STATUSES:
+        row = {**row, "status": "failed", "error": reason}
     url = None
     if row.get("viser_port") and row["status"] in ACTIVE_STATUSES:
         url = f"http://127.0.0.1:{row['viser_port']}"
@@ -43,38 +47,49 @@ def run_config(body: RunCreate) -> RunConfig:
 def create_run(body: RunCreate, manager: Manager, database: Database) -> Run:
     """Start a run; 429 when the concurrent-run limit is reached."""
     run_id = manager.start(run_config(body), name=body.name)
-    return run_model(runlog.get_run(database, run_id))
+    return run_model(runlog.get_run(database, run_id), manager)
 
 
 @router.get("/runs", response_model=list[Run])
-def list_runs(database: Database, study_id: int | None = None) -> list[Run]:
+def list_runs(database: Database, manager: Manager,
+              study_id: Annotated[int | None, Query(ge=0, le=MAX_INT)] = None) -> list[Run]:
     """Every run, newest first (optionally those of one study)."""
-    return [run_model(row) for row in runlog.list_runs(database, study_id)]
+    return [run_model(row, manager) for row in runlog.list_runs(database, study_id)]
 
 
 @router.get("/runs/{run_id}", response_model=Run)
-def get_run(run_id: int, database: Database) -> Run:
+def get_run(run_id: RunId, database: Database, manager: Manager) -> Run:
     """One run; 404 when unknown."""
-    return run_model(runlog.get_run(database, run_id))
+    return run_model(runlog.get_run(database, run_id), manager)
 
 
 @router.post("/runs/{run_id}/stop", response_model=Run,
              responses={202: {"model": Run, "description": "still stopping (evaluating)"}})
-def stop_run(run_id: int, manager: Manager, database: Database, response: Response) -> Run:
+def stop_run(run_id: RunId, manager: Manager, database: Database, response: Response) -> Run:
     """Stop a run (final checkpoint, flushed log); 409 when it is not running.
 
-    200 with status ``stopped`` once the worker has exited (usually well within 2 s); 202 with
-    status ``stopping`` while it finishes an evaluation first.
+    The run reads ``stopping`` at once.  200 with status ``stopped`` once the worker has exited
+    (usually well within 2 s); 202 with status ``stopping`` while it finishes an evaluation.
     """
     if manager.stop(run_id):
-        return run_model(runlog.get_run(database, run_id))
+        return run_model(runlog.get_run(database, run_id), manager)
     response.status_code = status.HTTP_202_ACCEPTED
-    return run_model({**runlog.get_run(database, run_id), "status": "stopping"})
+    return run_model({**runlog.get_run(database, run_id), "status": "stopping"}, manager)
+
+
+@router.post("/runs/{run_id}/resume", response_model=Run)
+def resume_run(run_id: RunId, manager: Manager, database: Database) -> Run:
+    """Continue an ``interrupted``, ``failed`` or ``stopped`` run from its newest checkpoint, in
+    the same row (its metrics go on from the checkpoint's step); 409 for a run in another
+    state, a study's run or one with no checkpoint, 429 beyond the process budget."""
+    manager.resume(run_id)
+    return run_model(runlog.get_run(database, run_id), manager)
 
 
 @router.delete("/runs/{run_id}", status_code=status.HTTP_204_NO_CONTENT)
-def delete_run(run_id: int, manager: Manager) -> Response:
-    """Delete a run that is not going, with its log; 409 while it runs."""
+def delete_run(run_id: RunId, manager: Manager) -> Response:
+    """Delete a run that is not going, with its log; 409 while it runs and for a study's
+    agent (it goes with its study)."""
     manager.delete(run_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import logging
 import threading
 from pathlib import Path
 from typing import Annotated, Any
@@ -11,13 +12,14 @@ import sqlite_utils
 from fastapi import APIRouter, Depends, HTTPException, Query, status
 
 from app import db as runlog
-from app.api.deps import get_db, get_settings
+from app.api.deps import MAX_INT, RunId, error_responses, get_db, get_settings
 from app.api.models import Actions, Dbns, Landmarks, Pairs
 from app.settings import Settings
 
-router = APIRouter(prefix="/api/runs/{run_id}", tags=["structure"])
+router = APIRouter(prefix="/api/runs/{run_id}", tags=["structure"], responses=error_responses())
 Database = Annotated[sqlite_utils.Database, Depends(get_db)]
 AppSettings = Annotated[Settings, Depends(get_settings)]
+LOG = logging.getLogger("qlap.api")
 
 
 def _latest(database: sqlite_utils.Database, run_id: int) -> tuple[int | None, dict[str, Any]]:
@@ -27,7 +29,7 @@ def _latest(database: sqlite_utils.Database, run_id: int) -> tuple[int | None, d
 
 
 @router.get("/landmarks", response_model=Landmarks)
-def landmarks(run_id: int, database: Database) -> Landmarks:
+def landmarks(run_id: RunId, database: Database) -> Landmarks:
     """Each variable's landmarks now, and every landmark change so far (QLAP.md §5).
 
     From the last metrics row (logged every interval), which is fresher than the structure.
@@ -41,7 +43,7 @@ def landmarks(run_id: int, database: Database) -> Landmarks:
 
 
 @router.get("/actions", response_model=Actions)
-def actions(run_id: int, database: Database) -> Actions:
+def actions(run_id: RunId, database: Database) -> Actions:
     """Each learned action (status, success rate, plans) and every status change (QLAP.md §6)."""
     step, learned = _latest(database, run_id)
     changes = runlog.rows_of(database, "action_changes", run_id)
@@ -49,7 +51,7 @@ def actions(run_id: int, database: Database) -> Actions:
 
 
 @router.get("/dbns", response_model=Dbns)
-def dbns(run_id: int, database: Database) -> Dbns:
+def dbns(run_id: RunId, database: Database) -> Dbns:
     """The DBNs the agent holds now (QLAP.md §3–4)."""
     step, learned = _latest(database, run_id)
     return Dbns(step=step, dbns=learned.get("dbns") or [])
@@ -57,13 +59,13 @@ def dbns(run_id: int, database: Database) -> Dbns:
 
 @router.get("/pairs", response_model=Pairs)
 def pairs(
-    run_id: int,
+    run_id: RunId,
     database: Database,
     settings: AppSettings,
-    consequent: str | None = None,
-    antecedent: str | None = None,
+    consequent: Annotated[str | None, Query(max_length=200)] = None,
+    antecedent: Annotated[str | None, Query(max_length=200)] = None,
     top: Annotated[int, Query(ge=1, le=500)] = 25,
-    min_successes: Annotated[int, Query(ge=0)] = 1,
+    min_successes: Annotated[int, Query(ge=0, le=MAX_INT)] = 1,
 ) -> Pairs:
     """Why a DBN has not formed (QLAP.md §3): the pairs ``E1 ⇒ E2`` of the run's latest
     checkpoint for ``consequent`` (or from ``antecedent``), most probable first, each with its
@@ -99,6 +101,8 @@ def _latest_agent(folder: Path, run_id: int):
                 _loaded.clear()
                 _loaded.update(key=key, agent=Agent.load(latest))
         except (CheckpointError, OSError, ValueError, KeyError) as error:
+            LOG.warning("cannot read the checkpoint %s: %s", latest, error)
             raise HTTPException(status.HTTP_409_CONFLICT,
-                                f"cannot read the checkpoint {latest}: {error}") from None
+                                f"cannot read run {run_id}'s checkpoint {latest.name}: "
+                                f"{type(error).__name__}") from None
         return latest, _loaded["agent"]

@@ -18,34 +18,49 @@ import sys
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Depends, HTTPException, status
+from fastapi import APIRouter, Depends, HTTPException, Query, status
+from fastapi import Path as FastPath
 from fastapi.responses import PlainTextResponse
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field, StrictInt
 
 from app import experiment, report, study
-from app.api.deps import get_settings
+from app.api.deps import error_responses, get_manager, get_settings
+from app.api.models import MAX_STEPS
+from app.manager import RunLimitReached, RunManager
 from app.processes import pid_alive
 from app.settings import Settings
 
-router = APIRouter(prefix="/api", tags=["studies"])
+router = APIRouter(prefix="/api", tags=["studies"], responses=error_responses())
 SettingsDep = Annotated[Settings, Depends(get_settings)]
+Manager = Annotated[RunManager, Depends(get_manager)]
+
+
+MAX_AGENTS = 1000
+"""Most agents per condition a study may have."""
+MAX_WORKERS = 256
+"""Most agents a study may run at once (the process budget, ``QLAP_MAX_RUNS``, is the limit that
+counts: a study whose workers do not fit is 429)."""
 
 
 class StudyCreate(BaseModel):
     """A study to start; every field has the paper's default."""
 
-    name: str | None = Field(None, description="unique; default from the size and seed")
-    agents: int = Field(20, ge=1, description="agents per condition")
-    steps: int = Field(150_000, ge=1, description="steps per phase")
+    model_config = ConfigDict(extra="forbid")
+
+    name: str | None = Field(None, min_length=1, max_length=200,
+                             description="unique; default from the size and seed")
+    agents: StrictInt = Field(20, ge=1, le=MAX_AGENTS, description="agents per condition")
+    steps: StrictInt = Field(150_000, ge=1, le=MAX_STEPS, description="steps per phase")
     conditions: list[Literal["transfer", "non-transfer"]] = Field(
-        default_factory=lambda: list(experiment.CONDITIONS), min_length=1)
-    evaluate_every: int = Field(10_000, ge=1)
-    episodes: int = Field(100, ge=1)
+        default_factory=lambda: list(experiment.CONDITIONS), min_length=1, max_length=2)
+    evaluate_every: StrictInt = Field(10_000, ge=1, le=MAX_STEPS)
+    episodes: StrictInt = Field(100, ge=1, le=10_000)
     episode_end: Literal["task", "moved"] = Field(
         "task", description="when an evaluation episode ends (moved: the paper's one stroke)")
-    seed: int = Field(0, ge=0)
-    checkpoint_every: int = Field(10_000, ge=1)
-    workers: int = Field(os.cpu_count() or 1, ge=1, description="agents run at once")
+    seed: StrictInt = Field(0, ge=0, le=2**32 - 1)
+    checkpoint_every: StrictInt = Field(10_000, ge=1, le=MAX_STEPS)
+    workers: StrictInt = Field(os.cpu_count() or 1, ge=1, le=MAX_WORKERS,
+                               description="agents run at once (counted in QLAP_MAX_RUNS)")
 
 
 class Study(BaseModel):
@@ -63,11 +78,16 @@ class Study(BaseModel):
     progress: dict[str, dict[str, int]]
 
 
-def _study(settings: Settings, key: int | str) -> study.StudyRecord:
+def _study(settings: Settings, key: str) -> study.StudyRecord:
+    """The study named ``key``, else with the id ``key``; 404 naming the key (never the
+    server's paths) otherwise, also for digits that are no id (³, ٣, or past SQLite's range)."""
     try:
         return study.find_study(settings.db_path, key)
-    except study.StudyNotFound as error:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from None
+    except (study.StudyNotFound, ValueError, OverflowError):
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"study {key!r} not found") from None
+
+
+StudyKey = Annotated[str, FastPath(max_length=200, description="the study's id or name")]
 
 
 def _model(settings: Settings, record: study.StudyRecord) -> Study:
@@ -90,9 +110,13 @@ def _progress(settings: Settings, study_id: int) -> dict[str, dict[str, int]]:
 
 
 @router.post("/studies", status_code=status.HTTP_201_CREATED, response_model=Study)
-def create_study(body: StudyCreate, settings: SettingsDep) -> Study:
+def create_study(body: StudyCreate, settings: SettingsDep, manager: Manager) -> Study:
     """Create a study and start its process; 422 for a config that cannot run, 409 for a
-    name taken by another config."""
+    name taken by another config, 429 when its workers do not fit the process budget
+    (``QLAP_MAX_RUNS``, shared with the runs) — the study is then created, not started: resume
+    it later."""
+    if body.workers + manager.budget_used() > settings.max_runs:
+        raise RunLimitReached(settings.max_runs, manager.budget_used(), body.workers, True)
     try:
         config = experiment.StudyConfig(
             agents=body.agents, steps=body.steps, conditions=tuple(body.conditions),
@@ -104,7 +128,8 @@ def create_study(body: StudyCreate, settings: SettingsDep) -> Study:
         record = experiment.open_study(settings.db_path, config, body.name)
     except experiment.StudyError as error:
         raise HTTPException(status.HTTP_409_CONFLICT, str(error)) from None
-    start_process(settings, record.id, body.workers)
+    manager.start_study(record.id, body.workers,
+                        lambda: start_process(settings, record.id, body.workers))
     return _model(settings, record)
 
 
@@ -129,20 +154,22 @@ def list_studies(settings: SettingsDep) -> list[Study]:
 
 
 @router.get("/studies/{key}", response_model=Study)
-def get_study(key: str, settings: SettingsDep) -> Study:
+def get_study(key: StudyKey, settings: SettingsDep) -> Study:
     """One study by id or name; 404 when unknown."""
     return _model(settings, _study(settings, key))
 
 
 @router.get("/studies/{key}/summary")
-def get_summary(key: str, settings: SettingsDep) -> dict:
+def get_summary(key: StudyKey, settings: SettingsDep) -> dict:
     """The study's curves for Figs. 3–6 (mean ± s.e. per condition), areas, Welch's test."""
     record = _study(settings, key)
     return report.study_summary(record, study.study_data(settings.db_path, record))
 
 
-@router.get("/studies/{key}/agents.csv", response_class=PlainTextResponse)
-def get_csv(key: str, settings: SettingsDep) -> PlainTextResponse:
+@router.get("/studies/{key}/agents.csv", response_class=PlainTextResponse, responses={200: {
+    "description": "one row per agent and evaluation",
+    "content": {"text/csv": {"schema": {"type": "string"}}}}})
+def get_csv(key: StudyKey, settings: SettingsDep) -> PlainTextResponse:
     """The per-agent CSV of the report."""
     record = _study(settings, key)
     handle = io.StringIO()
@@ -151,7 +178,7 @@ def get_csv(key: str, settings: SettingsDep) -> PlainTextResponse:
 
 
 @router.post("/studies/{key}/stop", response_model=Study)
-def stop_study(key: str, settings: SettingsDep) -> Study:
+def stop_study(key: StudyKey, settings: SettingsDep) -> Study:
     """Ask a running study to stop (its agents checkpoint); 409 when it is not running."""
     record = _study(settings, key)
     if record.status != "running" or record.pid is None or not pid_alive(record.pid):
@@ -161,11 +188,15 @@ def stop_study(key: str, settings: SettingsDep) -> Study:
 
 
 @router.post("/studies/{key}/resume", response_model=Study)
-def resume_study(key: str, settings: SettingsDep, workers: int = os.cpu_count() or 1) -> Study:
-    """Start an unfinished study's process again; 409 when it is running or finished."""
+def resume_study(
+    key: StudyKey, settings: SettingsDep, manager: Manager,
+    workers: Annotated[int, Query(ge=1, le=MAX_WORKERS)] = os.cpu_count() or 1,
+) -> Study:
+    """Start an unfinished study's process again; 409 when it is running or finished, 429 when
+    its workers do not fit the process budget."""
     record = _study(settings, key)
     if record.status == "finished" or _model(settings, record).alive:
         raise HTTPException(status.HTTP_409_CONFLICT,
                             f"study {record.id} is {record.status}; nothing to resume")
-    start_process(settings, record.id, workers)
+    manager.start_study(record.id, workers, lambda: start_process(settings, record.id, workers))
     return _model(settings, record)

@@ -32,7 +32,8 @@ def test_connect_uses_wal_and_creates_every_table(tmp_path):
     mode = database.execute("pragma journal_mode").fetchone()[0]
     assert mode == "wal"
     assert set(database.table_names()) == {
-        "runs", "metrics", "evaluations", "landmark_changes", "action_changes", "structures"}
+        "runs", "metrics", "evaluations", "landmark_changes", "action_changes", "structures",
+        "sqlite_sequence"}  # runs' ids are AUTOINCREMENT: never handed out twice
     assert database["metrics"].pks == ["run_id", "step"]
     assert "study_id" in database["runs"].columns_dict
     assert "condition" in database["runs"].columns_dict

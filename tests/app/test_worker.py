@@ -40,7 +40,7 @@ def test_stop_event_ends_the_run_with_a_checkpoint_and_a_flushed_log(tmp_path, w
     run_id = new_run(path)
     spec = WorkerSpec(run_id, str(path), LONG, checkpoint_dir=str(tmp_path / "ck"),
                       log_every=1000, view=True, parent_pid=os.getpid())
-    process, stop_event = start_worker(spec)
+    process, stop_event, _ = start_worker(spec)
     wait_for(lambda: run_row(path, run_id)["step"] >= 3000)
     running = run_row(path, run_id)
     assert running["status"] == "running"
@@ -66,7 +66,7 @@ def test_step_budget_ends_the_run_finished(tmp_path):
     path = tmp_path / "qlap.db"
     config = RunConfig(steps=1500, evaluate_every=None)
     run_id = new_run(path, config)
-    process, _ = start_worker(WorkerSpec(run_id, str(path), config, log_every=500, view=False,
+    process, _, _ = start_worker(WorkerSpec(run_id, str(path), config, log_every=500, view=False,
                                          checkpoint_dir=str(tmp_path / "ck")))
     process.join(60)
     row = run_row(path, run_id)
@@ -80,12 +80,12 @@ def test_a_crash_marks_the_run_failed_with_its_error(tmp_path):
     path = tmp_path / "qlap.db"
     config = RunConfig(steps=100, hidden=("nose",), evaluate_every=None)
     run_id = new_run(path, config)
-    process, _ = start_worker(WorkerSpec(run_id, str(path), config, view=False))
+    process, _, _ = start_worker(WorkerSpec(run_id, str(path), config, view=False))
     process.join(60)
     row = run_row(path, run_id)
     assert row["status"] == "failed"
-    assert "nose" in row["error"].splitlines()[0]
-    assert "Traceback" in row["error"]
+    assert row["error"].startswith("UnknownVariableError: unknown variable 'nose'")
+    assert "Traceback" not in row["error"] and "\n" not in row["error"]  # logged, not shown
 
 
 def test_worker_exits_when_its_parent_dies(tmp_path, wait_for):
@@ -98,7 +98,7 @@ def test_worker_exits_when_its_parent_dies(tmp_path, wait_for):
         if __name__ == "__main__":
             spec = WorkerSpec({run_id}, {str(path)!r}, RunConfig(steps=10_000_000,
                               evaluate_every=None), view=False, parent_pid=os.getpid())
-            process, _ = start_worker(spec)
+            process, _, _ = start_worker(spec)
             time.sleep(120)
     """)])
     try:
@@ -115,7 +115,7 @@ def test_worker_exits_when_its_parent_dies(tmp_path, wait_for):
 def test_reader_polling_while_a_worker_writes_sees_no_lock_errors(tmp_path, wait_for):
     path = tmp_path / "qlap.db"
     run_id = new_run(path)
-    process, stop_event = start_worker(WorkerSpec(run_id, str(path), LONG, log_every=50,
+    process, stop_event, _ = start_worker(WorkerSpec(run_id, str(path), LONG, log_every=50,
                                                   view=False))
     reader = sqlite3.connect(str(path), timeout=0)
     counts = []
