@@ -2,12 +2,20 @@
 
 Prints the dashboard's URL and, once its worker is up, the default run's 3D view URL.
 Ctrl-C stops the server and every run it started (each writes a final checkpoint).
+
+Safe by default (README, "Security and reliability"): only loopback host names are accepted in
+``Host`` unless ``--allow-host`` adds others; ``--token`` (or ``QLAP_TOKEN``) makes every API
+request need it.  Binding an address that is not loopback without a token makes one up and
+prints it (``--no-token`` serves without, with a warning).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import secrets
 import socket
+import sys
 import threading
 import time
 
@@ -26,16 +34,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the default run (default 0)")
     parser.add_argument("--steps", type=int, default=150_000,
                         help="step budget of the default run (default 150000)")
+    parser.add_argument("--token", default=None,
+                        help="secret every API request must carry (default $QLAP_TOKEN; made "
+                             "up when --host is not loopback)")
+    parser.add_argument("--no-token", action="store_true",
+                        help="serve a non-loopback address without a token (anyone who can "
+                             "reach it can start processes)")
+    parser.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                        help="a host name to accept in Host besides the loopback ones "
+                             "(repeatable; '*' accepts any; also $QLAP_ALLOWED_HOSTS)")
 
 
 def run(args: argparse.Namespace) -> int:
     import uvicorn
 
     from app.main import create_app
-    settings = load_settings(args.db)
+    settings = secure(load_settings(args.db), args)
     if args.steps < 1:
         raise CommandError(f"--steps must be at least 1, not {args.steps}")
     _check_port(args.host, args.port)
+    args.token = settings.token
     app = create_app(settings)
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning",
                             timeout_graceful_shutdown=3)
@@ -43,6 +61,33 @@ def run(args: argparse.Namespace) -> int:
     threading.Thread(target=_announce, args=(server, app, args), daemon=True).start()
     server.run()
     return 0
+
+
+def secure(settings, args: argparse.Namespace):
+    """The settings with the token and allowed hosts of the command line; a non-loopback
+    ``--host`` without a token gets a made-up one (printed) unless ``--no-token``."""
+    from app.api.guard import is_loopback
+
+    token = args.token or settings.token
+    if args.no_token and token:
+        raise CommandError("give --token or --no-token, not both")
+    hosts = list(settings.allowed_hosts) + list(args.allow_host)
+    wildcard = args.host in ("0.0.0.0", "::", "")
+    if not wildcard and not is_loopback(args.host):
+        hosts.append(args.host.lower())
+    if not is_loopback(args.host):
+        if args.no_token:
+            print(f"WARNING: serving {args.host} with no token: anyone who can reach this "
+                  "port can start and stop processes here", file=sys.stderr, flush=True)
+        elif not token:
+            token = secrets.token_urlsafe(24)
+            print(f"qlap serve: {args.host} is not a loopback address, so the API needs a "
+                  "token; made one up (give your own with --token or QLAP_TOKEN)",
+                  file=sys.stderr, flush=True)
+        if wildcard and not hosts:
+            print("qlap serve: only loopback names are accepted in Host; add the names this "
+                  "machine is reached by with --allow-host NAME", file=sys.stderr, flush=True)
+    return dataclasses.replace(settings, token=token or None, allowed_hosts=tuple(hosts))
 
 
 def _make_server(config):
@@ -74,7 +119,8 @@ def _announce(server, app, args: argparse.Namespace) -> None:
         if server.should_exit:
             return
         time.sleep(0.05)
-    print(f"QLAP dashboard: http://{args.host}:{args.port}/", flush=True)
+    query = f"?token={args.token}" if args.token else ""
+    print(f"QLAP dashboard: http://{args.host}:{args.port}/{query}", flush=True)
     if args.no_run:
         return
     from app import db as runlog
