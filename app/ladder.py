@@ -62,6 +62,9 @@ def ladder(agent, probe: dict | None = None) -> dict[str, Any]:
     first_broken = next((link["name"] for link in links if not link["holds"]), None)
     return {
         "step": agent.t,
+        "dbns": len(agent.model.dbns),
+        "plans": len(agent.plans),
+        "landmarks": sum(len(v) for v in agent.model.landmarks().values()),
         "history_steps": int(len(readings["h_x"])) if readings else 0,
         "links": links,
         "first_broken": first_broken,
@@ -197,8 +200,11 @@ def _motor_link(agent, readings: dict, hand: str, motor: str) -> dict:
 
 
 def _landmark_link(agent) -> dict:
+    """The agent's landmarks nearest the true contact levels, and its skills at them: the DBN
+    and action that bring the hand into contact from outside (x_rl up through its level, x_lr
+    down through its level) and into the lined-up band of y_tb (between its two levels)."""
     landmarks = agent.model.landmarks()
-    found, holds = {}, True
+    found, holds, nearest_of = {}, True, {}
     for name, levels in TRUE_LEVELS.items():
         own = landmarks.get(name, [])
         rows = []
@@ -206,12 +212,38 @@ def _landmark_link(agent) -> dict:
             nearest = min(own, key=lambda v: abs(v - level), default=None)
             near = nearest is not None and abs(nearest - level) <= LANDMARK_TOLERANCE
             holds &= near
+            nearest_of[(name, level)] = nearest if near else None
             rows.append({"true": level, "nearest": None if nearest is None else round(nearest, 3),
                          "found": near})
         found[name] = {"levels": rows, "landmarks": [round(v, 3) for v in own]}
+    skills = {}
+    for name, low, high in _contact_intervals(landmarks, nearest_of):
+        def wanted(event, name=name, low=low, high=high) -> bool:
+            return (event.variable, event.low, event.high) == (name, low, high)
+        dbn = _best_dbn(agent, wanted)
+        skills[f"{name}→({low:.3g}, {high:.3g})"] = {"dbn": dbn, "action": _action(agent, wanted)}
     return {"name": "hand ⇒ contact (landmarks at the block's sides)", "world": {
         "true_levels": {k: list(v) for k, v in TRUE_LEVELS.items()}}, "agent": found,
-        "action": None, "holds": holds}
+        "skills": skills, "action": None, "holds": holds}
+
+
+def _contact_intervals(landmarks: dict, nearest_of: dict) -> list[tuple[str, float, float]]:
+    """The qualitative values a push starts from: x_rl just above its contact landmark, x_lr
+    just below its one, y_tb between its two (or just above the near one)."""
+    found = []
+    for name, level, above in (("x_rl", 0.0, True), ("x_lr", 0.0, False), ("y_tb", 0.0, True)):
+        mark = nearest_of.get((name, level))
+        if mark is None:
+            continue
+        own = sorted(landmarks.get(name, []))
+        i = own.index(mark)
+        if name == "y_tb" and nearest_of.get((name, HAND + BLOCK_DEPTH)) is not None:
+            found.append((name, mark, nearest_of[(name, HAND + BLOCK_DEPTH)]))
+        elif above:
+            found.append((name, mark, own[i + 1] if i + 1 < len(own) else math.inf))
+        else:
+            found.append((name, own[i - 1] if i > 0 else -math.inf, mark))
+    return found
 
 
 def _push_link(agent, readings: dict, direction: str, edge: str, contact: str) -> dict:

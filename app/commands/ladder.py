@@ -138,7 +138,14 @@ def _agent_text(link: dict) -> str:
                 f"{level['true']}: {'-' if level['nearest'] is None else level['nearest']}"
                 f"{' ✓' if level['found'] else ''}" for level in row["levels"])
             parts.append(f"{name} [{levels}] of {len(row['landmarks'])} landmarks")
-        return "agent: nearest landmark to each true level: " + "; ".join(parts)
+        text = "agent: nearest landmark to each true level: " + "; ".join(parts)
+        for value, skill in link.get("skills", {}).items():
+            dbn, action = skill["dbn"], skill["action"]
+            text += (f"\n           into {value}: "
+                     + (f"{dbn['text']} brel {dbn['brel']:.2f}" if dbn else "no DBN") + "; "
+                     + (f"action {action['status']}, rate {action['rate']:.2f}" if action
+                        else "no action"))
+        return text
     plan = found["plan"]
     plan_text = "no plan" if plan is None else (
         f"a plan, {plan['successes']} of {plan['attempts']} succeeded")
@@ -147,8 +154,9 @@ def _agent_text(link: dict) -> str:
 
 
 def print_ladder(result: dict) -> None:
-    print(f"ladder of {result['source']} (step {result['step']}, the world's side over the last "
-          f"{result['history_steps']} steps)")
+    print(f"ladder of {result['source']} (step {result['step']}: {result['dbns']} DBNs, "
+          f"{result['plans']} plans, {result['landmarks']} landmarks; the world's side over the "
+          f"last {result['history_steps']} steps)")
     for link in result["links"]:
         mark = "holds" if link["holds"] else "BROKEN"
         print(f"  [{mark:6}] {link['name']}")
