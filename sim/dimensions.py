@@ -46,11 +46,16 @@ HAND_MAX_SPEED = 5.0
 HAND_MAX_FORCE = 1000.0
 """Force limit of each velocity-controlled joint: far above the block's friction (≈35)."""
 
-REACH_X = (-6.5, 6.5)
-"""Range of the hand's centre in x: past both side edges, so it can push a block off either."""
+REACH_X = (-6.0, 6.0)
+"""Range of the hand's centre in x: past both side edges, so it can push a block off either and
+get behind a block at an edge (a block's side is at least 4.75 from the centre: 0.85 of
+run-up).  Was (−6.5, 6.5): a babbling hand is pressed against a reach limit a third of its
+steps, and the smaller reach (with REACH_Y) doubles the lined-up pushes a babble makes
+(20 000 steps, seeds 0-1: 12 / 8 right / left pushes → 20 / 21; README, *The world*)."""
 
-REACH_Y = (-2.0, 6.0)
-"""Range of the hand's centre in y: past the far edge, so it can push a block off it."""
+REACH_Y = (-1.5, 5.5)
+"""Range of the hand's centre in y: past the far edge, so it can push a block off it, and 1.5
+before the near edge, so it can line up with a block there.  Was (−2, 6)."""
 
 SENSOR_DECIMALS = 3
 """The sensors resolve 10⁻³ units (0.1 mm): every continuous reading is rounded to this many

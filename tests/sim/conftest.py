@@ -51,7 +51,7 @@ class Driver:
         beside = h_x + half < low[0] - 0.1 or h_x - half > high[0] + 0.1
         if h_y - half > high[1] and not beside:
             # The hand is beyond the block's far side: slide clear of it in x first.
-            clear_x = low[0] - 1.0 if low[0] - 1.0 > -6.5 else high[0] + 1.0
+            clear_x = low[0] - 1.0 if low[0] - 1.0 > -6.0 else high[0] + 1.0
             self.go_to(clear_x, h_y)
         self.go_to(self.world.hand_position()[0], NEAR_LANE)
 

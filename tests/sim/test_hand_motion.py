@@ -26,7 +26,7 @@ def test_full_command_moves_the_hand_a_quarter_unit_a_step(driver) -> None:
 def test_hand_moves_in_the_commanded_direction_at_the_commanded_speed(
     driver, u_x, u_y, dx, dy
 ) -> None:
-    driver.go_to(0.0, -1.0)
+    driver.go_to(0.0, -0.5)
     start = driver.command(u_x, u_y, 1)
     end = driver.command(u_x, u_y, 4)
     assert (end["h_x"] - start["h_x"]) / 4 == pytest.approx(dx, abs=1e-3)
@@ -41,7 +41,7 @@ def test_a_zero_command_holds_the_hand_still(driver) -> None:
 
 @pytest.mark.parametrize(
     ("u_x", "u_y", "name", "limit"),
-    [(1.0, 0.0, "h_x", 6.5), (-1.0, 0.0, "h_x", -6.5), (0.0, -1.0, "h_y", -2.0)],
+    [(1.0, 0.0, "h_x", 6.0), (-1.0, 0.0, "h_x", -6.0), (0.0, -1.0, "h_y", -1.5)],
 )
 def test_hand_stops_at_its_reach(driver, u_x, u_y, name, limit) -> None:
     driver.go_to(0.0, -1.5)
@@ -54,14 +54,14 @@ def test_hand_stops_at_its_reach(driver, u_x, u_y, name, limit) -> None:
 
 def test_hand_stops_at_its_far_reach(driver) -> None:
     driver.go_to(-6.0, -1.5)
-    driver.go_to(-6.0, 5.0)
+    driver.go_to(-6.0, 4.5)
     readings = [driver.command(0.0, 1.0, 1) for _ in range(20)]
-    assert readings[-1]["h_y"] == pytest.approx(6.0, abs=1e-3)
-    assert max(r["h_y"] for r in readings) <= 6.0 + 1e-3
+    assert readings[-1]["h_y"] == pytest.approx(5.5, abs=1e-3)
+    assert max(r["h_y"] for r in readings) <= 5.5 + 1e-3
 
 
 def test_commands_beyond_one_are_clipped_to_full_speed(driver) -> None:
-    driver.go_to(0.0, -1.0)
+    driver.go_to(0.0, 0.0)
     start = driver.command(7.0, -3.0, 1)
     end = driver.command(7.0, -3.0, 2)
     assert (end["u_x"], end["u_y"]) == (1.0, -1.0)

@@ -87,6 +87,6 @@ def test_motor_commands_move_the_hand_and_its_reach_stops_it(babble) -> None:
     )
     assert count >= 500 and given >= 0.9 and base < 0.3
     count, given, _ = _probabilities(
-        _crosses(babble["h_x"], 6.5 - 1e-9, True), _becomes(_direction(babble["h_x"]), 0.0)
+        _crosses(babble["h_x"], 6.0 - 1e-9, True), _becomes(_direction(babble["h_x"]), 0.0)
     )
     assert count >= 50 and given >= 0.9

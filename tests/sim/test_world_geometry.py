@@ -91,7 +91,7 @@ def test_box_extent_is_the_range_of_the_corners(angles, half, centre) -> None:
     assert high == pytest.approx(tuple(corners.max(axis=0)), abs=1e-9)
 
 
-@given(hand_x=st.floats(-6.5, 6.5), shift=st.floats(0.0, 3.0))
+@given(hand_x=st.floats(-6.0, 6.0), shift=st.floats(0.0, 3.0))
 def test_moving_the_hand_right_raises_x_rl_and_x_lr_by_as_much(hand_x, shift) -> None:
     low, high = (0.0, 1.0, 7.0), (2.0, 2.0, 8.0)
     before = relations(hand_x, 0.0, low, high)

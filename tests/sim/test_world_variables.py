@@ -47,8 +47,8 @@ def test_variables_have_the_fields_of_qlaps_variable_spec() -> None:
         specs = [VariableSpec(v.name, v.kind, v.low, v.high, v.values) for v in world.variables]
         assert [s.name for s in specs] == list(ALL)
         ranges = {v.name: (v.low, v.high) for v in world.variables}
-        assert ranges["u_x"] == (-1.0, 1.0) and ranges["h_x"] == (-6.5, 6.5)
-        assert ranges["h_y"] == (-2.0, 6.0)
+        assert ranges["u_x"] == (-1.0, 1.0) and ranges["h_x"] == (-6.0, 6.0)
+        assert ranges["h_y"] == (-1.5, 5.5)
 
 
 def test_hiding_bang_and_z_f_removes_exactly_those_two() -> None:
