@@ -66,6 +66,7 @@ def ladder(agent, probe: dict | None = None) -> dict[str, Any]:
         "plans": len(agent.plans),
         "landmarks": sum(len(v) for v in agent.model.landmarks().values()),
         "history_steps": int(len(readings["h_x"])) if readings else 0,
+        "experience": _experience(agent, readings),
         "links": links,
         "first_broken": first_broken,
         "task": _task(agent, probe),
@@ -87,6 +88,27 @@ def _history(agent) -> dict[str, np.ndarray]:
     found.update({name: aux[:, j] for j, name in enumerate(history.aux_columns)})
     found["_replaced"] = history.replaced_rows()
     return found
+
+
+def _experience(agent, readings: dict) -> dict | None:
+    """How much of the history meets the block: steps on which the block moved on the table,
+    per 10 000 steps, on babbled steps and on the agent's own (plans) apart."""
+    if not readings or "e_t" not in readings:
+        return None
+    babbled = agent.model.history.babbled_rows()
+    moved = np.zeros(len(babbled), dtype=bool)
+    for _, edge, _ in PUSHES:
+        moved |= _direction(readings[edge], readings["_replaced"],
+                            agent.params.direction_deadband) != 0
+    if "z_f" in readings:
+        moved &= readings["z_f"] >= 6.99
+
+    def rate(mask: np.ndarray) -> float | None:
+        return None if not mask.any() else round(10_000 * float(moved[mask].mean()), 1)
+
+    return {"babbled_steps": int(babbled.sum()), "own_steps": int((~babbled).sum()),
+            "block_moved_per_10k_babbled": rate(babbled),
+            "block_moved_per_10k_own": rate(~babbled)}
 
 
 def _direction(x: np.ndarray, replaced: np.ndarray, deadband: float) -> np.ndarray:

@@ -157,6 +157,11 @@ def print_ladder(result: dict) -> None:
     print(f"ladder of {result['source']} (step {result['step']}: {result['dbns']} DBNs, "
           f"{result['plans']} plans, {result['landmarks']} landmarks; the world's side over the "
           f"last {result['history_steps']} steps)")
+    seen = result.get("experience")
+    if seen:
+        print(f"  the block moved on the table on {seen['block_moved_per_10k_babbled']} of "
+              f"10 000 babbled steps ({seen['babbled_steps']} held), "
+              f"{seen['block_moved_per_10k_own']} of 10 000 of its own ({seen['own_steps']})")
     for link in result["links"]:
         mark = "holds" if link["holds"] else "BROKEN"
         print(f"  [{mark:6}] {link['name']}")
