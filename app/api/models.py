@@ -220,6 +220,22 @@ class Pairs(BaseModel):
     pairs: list[dict[str, Any]]
 
 
+class Ladder(BaseModel):
+    """The chain to qa(bang, 1) link by link, from the run's latest checkpoint (``qlap ladder``):
+    each link's world truth (the agent's raw history), the agent's best DBN, plan and action."""
+
+    checkpoint: str
+    step: int
+    dbns: int
+    plans: int
+    landmarks: int
+    history_steps: int
+    experience: dict[str, Any] | None
+    links: list[dict[str, Any]]
+    first_broken: str | None
+    task: dict[str, Any]
+
+
 class Variables(BaseModel):
     """The world's variables that a run may hide."""
 

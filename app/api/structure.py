@@ -1,5 +1,6 @@
 """``/api/runs/{id}/landmarks``, ``/actions``, ``/dbns``: what the agent has learned so far;
-``/pairs``: why a DBN has not formed, from the run's latest checkpoint."""
+``/pairs``: why a DBN has not formed, and ``/ladder``: the chain to qa(bang, 1) link by link,
+from the run's latest checkpoint."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from fastapi import APIRouter, Depends, HTTPException, Query, status
 
 from app import db as runlog
 from app.api.deps import MAX_INT, RunId, error_responses, get_db, get_settings
-from app.api.models import Actions, Dbns, Landmarks, Pairs
+from app.api.models import Actions, Dbns, Ladder, Landmarks, Pairs
 from app.settings import Settings
 
 router = APIRouter(prefix="/api/runs/{run_id}", tags=["structure"], responses=error_responses())
@@ -77,6 +78,18 @@ def pairs(
     path, agent = _latest_agent(settings.checkpoint_root / f"run-{run_id}", run_id)
     return Pairs(checkpoint=str(path),
                  **report(agent, consequent, antecedent, top, min_successes))
+
+
+@router.get("/ladder", response_model=Ladder)
+def ladder(run_id: RunId, database: Database, settings: AppSettings) -> Ladder:
+    """The chain to qa(bang, 1) link by link (``qlap ladder``): for each link, the world's
+    truth on the raw readings of the agent's history, and the agent's most reliable DBN, its
+    plan and the action on its effect; from the run's latest checkpoint (409 before one)."""
+    from app.ladder import ladder as chain
+
+    runlog.get_run(database, run_id)
+    path, agent = _latest_agent(settings.checkpoint_root / f"run-{run_id}", run_id)
+    return Ladder(checkpoint=str(path), **chain(agent))
 
 
 _loaded: dict[str, Any] = {}

@@ -97,17 +97,24 @@ def test_finished_run_exports_and_structure(client, wait_for):
     assert (first["antecedent"], first["n_antecedent"], first["n_pair"]) == ("u_x→(0, +∞)", 46, 46)
     assert first["blockers"] == ["the DBN exists"]
     assert first["verdict"] == "the DBN exists: DBN#6⟨∅ : u_x→(0, +∞) ⇒ h_x'→+⟩ brel 0.00"
-    assert (second["antecedent"], second["probability"]) == ("x_lr'→0", 0.3056)
+    assert (second["antecedent"], second["probability"]) == ("h_y'→0", 0.2571)
     assert second["blockers"] == [
         "P(soon E2 | E1) < min_pair_lift · P(soon E2)",
         "restriction 1: E1 is not a motor event and not reliably predicted"]
-    assert second["predictor"]["text"] == "DBN#5⟨∅ : u_y→(0, +∞) ⇒ x_lr'→0⟩"
-    for params, words in (({"consequent": "bang->2"}, "its events on bang: bang→0, bang→1"),
+    assert second["predictor"]["text"] == "DBN#2⟨∅ : u_y→(0, +∞) ⇒ h_y'→0⟩"
+    for params, words in (({"consequent": "bang->2"}, "its events on bang: bang→1"),
                           ({}, "give a consequent or an antecedent (or both)"),
                           ({"consequent": ""}, "give a consequent or an antecedent (or both)")):
         refused = client.get(f"/api/runs/{run['id']}/pairs", params=params)
         assert refused.status_code == 422 and words in refused.json()["detail"]
     assert client.get(f"/api/runs/{run['id']}/pairs", params={"top": 0}).status_code == 422
+
+    ladder = client.get(f"/api/runs/{run['id']}/ladder")
+    assert ladder.status_code == 200, ladder.text
+    chain = ladder.json()
+    assert chain["step"] == 2400 and chain["checkpoint"].endswith("step-2400")
+    assert len(chain["links"]) == 11 and chain["links"][-1]["name"] == "falls ⇒ bang"
+    assert chain["task"] == {"action": "qa(bang, 1)", "exists": False}
 
     events = client.get(f"/api/runs/{run['id']}/events", params={"since": 2000})
     assert events.headers["content-type"].startswith("text/event-stream")
@@ -121,7 +128,7 @@ def test_finished_run_exports_and_structure(client, wait_for):
     "/api/runs/999", "/api/runs/999/metrics", "/api/runs/999/evaluations",
     "/api/runs/999/landmarks", "/api/runs/999/actions", "/api/runs/999/dbns",
     "/api/runs/999/export.csv", "/api/runs/999/export.json", "/api/runs/999/events",
-    "/api/runs/999/pairs?consequent=bang→1",
+    "/api/runs/999/pairs?consequent=bang→1", "/api/runs/999/ladder",
 ])
 def test_unknown_run_is_404(client, path):
     response = client.get(path)
