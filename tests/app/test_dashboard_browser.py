@@ -120,6 +120,15 @@ def test_dashboard_starts_a_run_and_shows_it_live(server, launch_chromium):
             page.wait_for_function("document.querySelector('#pairs-message').textContent"
                                    ".startsWith('422: the agent at step')", timeout=15_000)
             assert page.locator("#pairs-table tbody tr").count() == 0
+            # the chain to qa(bang, 1), link by link, from the same checkpoint
+            page.click("#ladder-button")
+            page.wait_for_selector("#ladder-table tbody tr", timeout=30_000)
+            links = page.locator("#ladder-table tbody tr").all_inner_texts()
+            assert len(links) == 11, links
+            assert links[0].startswith("motor ⇒ hand (u_x ⇒ h_x'→+)"), links
+            assert "x_rl at 0; x_lr at 0; y_tb at 0 and 1.8" in links[2], links
+            assert "first broken link: " in page.text_content("#ladder-message")
+            page.locator("#pairs-panel").screenshot(path=str(SCREENSHOT_DIR / "ladder.png"))
             assert errors == []
             assert hosts <= {"127.0.0.1", "localhost", None}, f"the page fetched from {hosts}"
         finally:
