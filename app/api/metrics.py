@@ -118,10 +118,10 @@ def stream_slots(request: Request) -> StreamSlots:
     return state.stream_slots
 
 
-@router.get("/events", response_class=StreamingResponse, responses={200: {
+@router.get("/events", responses={200: {
     "description": "server-sent events: `metrics` (a JSON array of rows, `id:` its last step) "
                    "and `run` (the run row)",
-    "content": {"text/event-stream": {"schema": {"type": "string"}}}}})
+    "content": {"text/event-stream": {}}}})
 async def events(run_id: RunId, request: Request, since: Since = -1,
                  fields: Fields = None) -> StreamingResponse:
     """Server-sent events: ``metrics`` (new rows, at most 100 an event) and ``run`` (the run
@@ -209,7 +209,7 @@ def export_json(run_id: RunId, database: Database) -> JSONResponse:
     return JSONResponse(data, headers=headers)
 
 
-@router.get("/export.csv", response_class=StreamingResponse, responses={200: {
+@router.get("/export.csv", responses={200: {
     "description": "the rows as CSV", "content": {"text/csv": {"schema": {"type": "string"}}}}})
 def export_csv(
     run_id: RunId, database: Database,

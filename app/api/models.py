@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, field_validator, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
 from sim.variables import SENSOR_NAMES
 
@@ -15,8 +16,15 @@ MAX_PARAM = 1e9
 UNIT_PARAMS = ("probability", "reliability", "rate", "epsilon", "discount", "agreement",
                "min_plan_success", "plan_choice_floor", "min_reliability_gain")
 """Parameters whose name holds one of these are fractions: in [0, 1]."""
-Int = StrictInt
-"""An integer, never a boolean or a string of digits."""
+def _no_bool_or_text(value: Any) -> Any:
+    if isinstance(value, bool | str | bytes):
+        raise PydanticCustomError("int_type", "Input should be a valid integer")
+    return value
+
+
+Int = Annotated[int, BeforeValidator(_no_bool_or_text)]
+"""An integer (or a float with no fraction, as JSON Schema's ``integer`` allows), never a
+boolean or a string of digits."""
 
 
 def check_param_range(name: str, value: Any, default: Any) -> None:

@@ -21,11 +21,11 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Depends, HTTPException, Query, status
 from fastapi import Path as FastPath
 from fastapi.responses import PlainTextResponse
-from pydantic import BaseModel, ConfigDict, Field, StrictInt
+from pydantic import BaseModel, ConfigDict, Field
 
 from app import experiment, report, study
 from app.api.deps import error_responses, get_manager, get_settings
-from app.api.models import MAX_STEPS
+from app.api.models import MAX_STEPS, Int
 from app.manager import RunLimitReached, RunManager
 from app.processes import pid_alive
 from app.settings import Settings
@@ -49,17 +49,17 @@ class StudyCreate(BaseModel):
 
     name: str | None = Field(None, min_length=1, max_length=200,
                              description="unique; default from the size and seed")
-    agents: StrictInt = Field(20, ge=1, le=MAX_AGENTS, description="agents per condition")
-    steps: StrictInt = Field(150_000, ge=1, le=MAX_STEPS, description="steps per phase")
+    agents: Int = Field(20, ge=1, le=MAX_AGENTS, description="agents per condition")
+    steps: Int = Field(150_000, ge=1, le=MAX_STEPS, description="steps per phase")
     conditions: list[Literal["transfer", "non-transfer"]] = Field(
         default_factory=lambda: list(experiment.CONDITIONS), min_length=1, max_length=2)
-    evaluate_every: StrictInt = Field(10_000, ge=1, le=MAX_STEPS)
-    episodes: StrictInt = Field(100, ge=1, le=10_000)
+    evaluate_every: Int = Field(10_000, ge=1, le=MAX_STEPS)
+    episodes: Int = Field(100, ge=1, le=10_000)
     episode_end: Literal["task", "moved"] = Field(
         "task", description="when an evaluation episode ends (moved: the paper's one stroke)")
-    seed: StrictInt = Field(0, ge=0, le=2**32 - 1)
-    checkpoint_every: StrictInt = Field(10_000, ge=1, le=MAX_STEPS)
-    workers: StrictInt = Field(os.cpu_count() or 1, ge=1, le=MAX_WORKERS,
+    seed: Int = Field(0, ge=0, le=2**32 - 1)
+    checkpoint_every: Int = Field(10_000, ge=1, le=MAX_STEPS)
+    workers: Int = Field(os.cpu_count() or 1, ge=1, le=MAX_WORKERS,
                                description="agents run at once (counted in QLAP_MAX_RUNS)")
 
 
@@ -166,7 +166,7 @@ def get_summary(key: StudyKey, settings: SettingsDep) -> dict:
     return report.study_summary(record, study.study_data(settings.db_path, record))
 
 
-@router.get("/studies/{key}/agents.csv", response_class=PlainTextResponse, responses={200: {
+@router.get("/studies/{key}/agents.csv", responses={200: {
     "description": "one row per agent and evaluation",
     "content": {"text/csv": {"schema": {"type": "string"}}}}})
 def get_csv(key: StudyKey, settings: SettingsDep) -> PlainTextResponse:
