@@ -76,20 +76,36 @@ function cell(content, className) {
   return td;
 }
 
+const RESUMABLE = new Set(["interrupted", "failed", "stopped"]);
+
+// stop (going), resume (interrupted, failed or stopped: from its last checkpoint, same row) and
+// delete (ended; a study's agents go with their study, so they have none)
 function runButton(run) {
-  const button = document.createElement("button");
-  button.className = "small" + (ACTIVE.has(run.status) ? " danger" : "");
+  const span = document.createElement("span");
   const active = ACTIVE.has(run.status);
-  button.textContent = active ? "stop" : "delete";
-  button.dataset.action = active ? "stop" : "delete";
+  if (active) span.append(actionButton(run, "stop", " danger"));
+  if (!active && RESUMABLE.has(run.status) && run.study_id == null) {
+    span.append(actionButton(run, "resume", ""));
+  }
+  if (!active && run.study_id == null) span.append(actionButton(run, "delete", ""));
+  return span;
+}
+
+function actionButton(run, action, extraClass) {
+  const button = document.createElement("button");
+  button.className = "small" + extraClass;
+  button.textContent = action;
+  button.dataset.action = action;
   button.addEventListener("click", async (event) => {
     event.stopPropagation();
     button.disabled = true;
     try {
-      if (active) await api(`/api/runs/${run.id}/stop`, { method: "POST" });
-      else await api(`/api/runs/${run.id}`, { method: "DELETE" });
-      if (!active) { state.data.delete(run.id); state.compare.delete(run.id); }
-      if (!active && state.selected === run.id) state.selected = null;
+      if (action === "delete") await api(`/api/runs/${run.id}`, { method: "DELETE" });
+      else await api(`/api/runs/${run.id}/${action}`, { method: "POST" });
+      // deleted, or resumed (its rows after the checkpoint are logged again): fetch afresh
+      if (action !== "stop") state.data.delete(run.id);
+      if (action === "delete") state.compare.delete(run.id);
+      if (action === "delete" && state.selected === run.id) state.selected = null;
     } catch (error) {
       showMessage(error.message);
     }
