@@ -208,17 +208,50 @@ def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch
         checkpointed_at.append(loop.t)
         log.update_run(spec.run_id, checkpoint=str(path))
 
-    loop.run(
-        should_stop=should_stop,
-        on_progress=lambda snapshot: recorder.progress(loop, snapshot),
-        progress_every=spec.log_every,
-        on_evaluation=on_evaluation,
-        on_checkpoint=on_checkpoint,
-    )
+    _interruptible_evaluations(loop, watch)
+    try:
+        loop.run(
+            should_stop=should_stop,
+            on_progress=lambda snapshot: recorder.progress(loop, snapshot),
+            progress_every=spec.log_every,
+            on_evaluation=on_evaluation,
+            on_checkpoint=on_checkpoint,
+        )
+    except StopRequested:
+        pass  # an evaluation left half way: not logged; the run stops at its step
     _final_progress(loop, recorder)
     if not checkpointed_at or checkpointed_at[-1] != loop.t:
         _final_checkpoint(spec, loop, log)  # finished, stopped or orphaned: resumable
     return watch.reason or "finished"
+
+
+class StopRequested(Exception):
+    """Raised inside an evaluation's world step once the run must stop (a stop request, or the
+    parent is gone), so a stop does not wait for the evaluation's episodes to end."""
+
+
+def _interruptible_evaluations(loop: RunLoop, watch: Watch) -> None:
+    """Make the evaluation world (built on the first evaluation) look at ``watch`` before each
+    of its steps, at most every :data:`WATCH_EVERY` seconds, and raise :class:`StopRequested`.
+
+    Only the evaluation is cut short: it runs on a frozen copy of the agent, so the agent the
+    final checkpoint saves is the one of the evaluation's step; that evaluation is not logged
+    (a resumed run does not repeat it)."""
+    make_world = loop._make_world
+
+    def make_interruptible(*args: Any, **kwargs: Any) -> Any:
+        world = make_world(*args, **kwargs)
+        step = world.step
+
+        def step_unless_stopped(*step_args: Any, **step_kwargs: Any) -> Any:
+            if watch():
+                raise StopRequested(watch.reason)
+            return step(*step_args, **step_kwargs)
+
+        world.step = step_unless_stopped
+        return world
+
+    loop._make_world = make_interruptible
 
 
 def _final_checkpoint(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> None:

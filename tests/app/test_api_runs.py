@@ -203,14 +203,31 @@ def test_variables_lists_the_hideable_sensors(client):
         "h_x", "h_y", "x_rl", "x_lr", "y_tb", "z_f", "bang", "e_l", "e_r", "e_t"]}
 
 
-def test_stop_during_an_evaluation_answers_202_stopping_then_stops(client, wait_for):
+def cpu_seconds(pid):
+    with open(f"/proc/{pid}/stat") as stat:
+        fields = stat.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def test_a_stop_during_an_evaluation_is_prompt_and_leaves_a_checkpoint(client, wait_for):
     run = start(client, steps=10_000_000, evaluate_every=200, evaluation_episodes=150)
     wait_for(lambda: status_of(client, run["id"]) == "running")
-    time.sleep(0.5)  # well inside the first evaluation (step 200)
+    pid = client.get(f"/api/runs/{run['id']}").json()["pid"]
+    # 200 steps take well under 0.5 s of CPU, the evaluation's 150 episodes many seconds:
+    # half a second of CPU after "running" is well inside the first evaluation (step 200)
+    busy_from = cpu_seconds(pid)
+    wait_for(lambda: cpu_seconds(pid) - busy_from >= 0.5)
     response = client.post(f"/api/runs/{run['id']}/stop")
-    assert response.status_code == 202
-    assert response.json()["status"] == "stopping"
-    wait_for(lambda: status_of(client, run["id"]) == "stopped", timeout=60)
+    assert response.status_code == 200  # stopped within the 2 s a stop request waits
+    body = response.json()
+    assert (body["status"], body["step"]) == ("stopped", 200), body["error"]
+    assert body["checkpoint"].endswith("step-200")
+    assert client.get(f"/api/runs/{run['id']}/evaluations").json() == []  # left half way
+
+
+def test_an_evaluation_of_a_babbling_agent_is_babbling(client, wait_for):
+    run = start(client, steps=200, evaluate_every=200, evaluation_episodes=150)
+    wait_for(lambda: status_of(client, run["id"]) == "finished", timeout=120)
     evaluations = client.get(f"/api/runs/{run['id']}/evaluations").json()
     assert [e["step"] for e in evaluations] == [200]
     assert evaluations[0]["episodes"] == 150

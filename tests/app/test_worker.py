@@ -10,6 +10,7 @@ import sys
 import textwrap
 import time
 
+import pytest
 from app import db as runlog
 from app.db import RunLog
 from app.manager import RunManager
@@ -88,28 +89,44 @@ def test_a_crash_marks_the_run_failed_with_its_error(tmp_path):
     assert "Traceback" not in row["error"] and "\n" not in row["error"]  # logged, not shown
 
 
-def test_worker_exits_when_its_parent_dies(tmp_path, wait_for):
+def cpu_seconds(pid):
+    with open(f"/proc/{pid}/stat") as stat:
+        fields = stat.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@pytest.mark.parametrize("evaluating", [False, True], ids=["stepping", "evaluating"])
+def test_worker_exits_when_its_parent_dies(tmp_path, wait_for, evaluating):
     path = tmp_path / "qlap.db"
     run_id = new_run(path)
+    evaluation = "evaluate_every=200, evaluation_episodes=150" if evaluating else \
+        "evaluate_every=None"
     parent = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
         import os, time
         from app.runloop import RunConfig
         from app.worker import WorkerSpec, start_worker
         if __name__ == "__main__":
             spec = WorkerSpec({run_id}, {str(path)!r}, RunConfig(steps=10_000_000,
-                              evaluate_every=None), view=False, parent_pid=os.getpid())
+                              {evaluation}), view=False, parent_pid=os.getpid(),
+                              checkpoint_dir={str(tmp_path / "ck")!r})
             process, _, _ = start_worker(spec)
             time.sleep(120)
     """)])
     try:
         wait_for(lambda: run_row(path, run_id)["status"] == "running", timeout=60)
         worker_pid = run_row(path, run_id)["pid"]
+        if evaluating:  # 200 steps take well under 0.5 s of CPU; the evaluation many seconds
+            busy_from = cpu_seconds(worker_pid)
+            wait_for(lambda: cpu_seconds(worker_pid) - busy_from >= 0.5)
         parent.send_signal(signal.SIGKILL)
         parent.wait(10)
-        wait_for(lambda: not pid_alive(worker_pid), timeout=10)
+        wait_for(lambda: not pid_alive(worker_pid), timeout=10)  # it looks every 0.1 s
     finally:
         parent.kill()
-    assert run_row(path, run_id)["status"] == "interrupted"
+    row = run_row(path, run_id)
+    assert row["status"] == "interrupted"
+    if evaluating:
+        assert row["checkpoint"] == str(tmp_path / "ck" / "step-200")
 
 
 def test_reader_polling_while_a_worker_writes_sees_no_lock_errors(tmp_path, wait_for):
