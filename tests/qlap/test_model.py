@@ -112,7 +112,8 @@ def test_babbling_learns_the_motor_dbns():
 def test_direction_contexts_variant_keeps_directions_out_of_contexts():
     contexts = {}
     for allowed in (True, False):
-        model = Model(SPECS, dataclasses.replace(Params(), direction_contexts=allowed))
+        model = Model(SPECS, dataclasses.replace(Params(), direction_contexts=allowed,
+                                                 event_landmark_lead=0))
         run(model, pushing_world(6000, seed=1), period=2000)
         contexts[allowed] = {
             (str(d.antecedent), str(d.consequent)): tuple(d.context) for d in model.dbns.values()
@@ -145,7 +146,8 @@ def test_event_landmarks_from_babbling_ignore_steps_a_plan_chose(source, babbled
         model.act(t, motors, babbled=babbled)
     change = model.learn_landmarks(4000)
     assert [name for name, _ in change.added] == added
-    assert [round(value, 3) for _, value in change.added] == [-3.955] * len(added)
+    # with event_landmark_lead 1 the level found lies by the mark that rings bang (x = 5)
+    assert [round(value, 3) for _, value in change.added] == [5.005] * len(added)
 
 
 def _round_trip(model):
