@@ -226,8 +226,8 @@ class RunManager:
             process, stop_event, reason = start_worker(spec)
         except Exception as error:
             LOG.exception("the worker of run %s did not start", run_id)
-            self._write(lambda: self.log.set_status(
-                run_id, "failed", error=f"the worker did not start: {type(error).__name__}"))
+            text = f"the worker did not start: {type(error).__name__}"
+            self._write(lambda: self.log.set_status(run_id, "failed", error=text))
             raise
         self._workers[run_id] = Worker(run_id, process, stop_event, reason)
 
@@ -390,7 +390,8 @@ class RunManager:
             try:
                 run = runlog.get_run(self.log.db, run_id)
                 if run["status"] in ACTIVE_STATUSES:
-                    self._write(lambda: self.log.set_status(run_id, "failed", error=reason))
+                    self._write(lambda run_id=run_id, reason=reason: self.log.set_status(
+                        run_id, "failed", error=reason))
             except RunNotFound:
                 pass
             except DatabaseUnwritable:

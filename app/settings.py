@@ -10,8 +10,8 @@
 | ``QLAP_VIEW_FPS`` | ``30`` | most frames a second the 3D view sends, in wall time |
 | ``QLAP_STOP_TIMEOUT`` | ``60`` | seconds a stopping worker gets before it is terminated |
 | ``QLAP_MAX_STREAMS`` | ``32`` | most live-update streams open at once (more → HTTP 429) |
-| ``QLAP_TOKEN`` | none | when set, every ``/api`` request needs it (``Authorization: Bearer``, or the
-  cookie the dashboard gets from ``/?token=…``) |
+| ``QLAP_TOKEN`` | none | when set, every ``/api`` request needs it (``Authorization:
+  Bearer``, or the cookie the dashboard gets from ``/?token=…``) |
 | ``QLAP_ALLOWED_HOSTS`` | none | comma-separated host names accepted in ``Host`` besides the
   loopback names (``*`` accepts any) |
 """

@@ -13,7 +13,6 @@ import signal
 import sqlite3
 
 import httpx
-import pytest
 
 from app import db as runlog
 

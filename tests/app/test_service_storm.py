@@ -35,7 +35,8 @@ def big_run(path) -> int:
     """A live run with 2 000 metrics rows of about 6 kB each (a long run's size)."""
     log = runlog.RunLog(path)
     run_id = log.create_run({"steps": 10_000_000})
-    calls = {f"qa(x{i}, {j})": {"explore": i * j, "sub": i + j} for i in range(40) for j in range(3)}
+    calls = {f"qa(x{i}, {j})": {"explore": i * j, "sub": i + j}
+             for i in range(40) for j in range(3)}
     landmarks = {f"v{i}": [0.1 * k for k in range(8)] for i in range(12)}
     for step in range(1, ROWS + 1):
         log.log_metrics(run_id, {"step": step * 100, "calls": calls, "calls_total": calls,

@@ -68,7 +68,7 @@ def test_wrong_configs_are_422_naming_the_field(client, config, words):
 
 @pytest.mark.parametrize("number", ["1e999", "-1e999", "NaN", "Infinity"])
 def test_params_must_be_finite(client, number):
-    body = '{"params": {"min_pair_lift": %s}}' % number
+    body = f'{{"params": {{"min_pair_lift": {number}}}}}'
     response = client.post("/api/runs", content=body, headers={"Content-Type": "application/json"})
     assert response.status_code == 422
     assert "min_pair_lift must be a finite number" in response.json()["message"]

@@ -11,6 +11,7 @@ import textwrap
 import time
 
 import pytest
+
 from app import db as runlog
 from app.db import RunLog
 from app.manager import RunManager
