@@ -5,7 +5,8 @@ A study runs in its own process (``qlap experiment --resume ID``), detached from
 is a batch job of hours that checkpoints as it goes, so it outlives a server restart and is
 stopped (``POST /api/studies/{id}/stop``: its agents checkpoint and leave) or resumed
 (``POST /api/studies/{id}/resume``) explicitly.  Its runs are ordinary runs of the log with the
-study's id, so ``/api/runs?study_id=ID`` lists them.
+study's id, so ``/api/runs?study_id=ID`` lists them.  Its ``workers`` count against the
+server's process budget (``QLAP_MAX_RUNS``, shared with the runs): one that does not fit is 429.
 """
 
 from __future__ import annotations
@@ -112,9 +113,8 @@ def _progress(settings: Settings, study_id: int) -> dict[str, dict[str, int]]:
 @router.post("/studies", status_code=status.HTTP_201_CREATED, response_model=Study)
 def create_study(body: StudyCreate, settings: SettingsDep, manager: Manager) -> Study:
     """Create a study and start its process; 422 for a config that cannot run, 409 for a
-    name taken by another config, 429 when its workers do not fit the process budget
-    (``QLAP_MAX_RUNS``, shared with the runs) — the study is then created, not started: resume
-    it later."""
+    name taken by another config, 429 (and nothing created) when its workers do not fit the
+    process budget (``QLAP_MAX_RUNS``, shared with the runs)."""
     if body.workers + manager.budget_used() > settings.max_runs:
         raise RunLimitReached(settings.max_runs, manager.budget_used(), body.workers, True)
     try:
