@@ -116,6 +116,8 @@ class Worker:
     stop_event: Event
     reason: object = None
     """The shared array the worker leaves its failure reason in."""
+    ended_by: str | None = None
+    """Why the manager ended the process itself (a stop that took too long)."""
 
 
 class RunManager:
@@ -320,6 +322,8 @@ class RunManager:
     def _join(self, worker: Worker, timeout: float) -> None:
         worker.process.join(timeout)
         if worker.process.is_alive():
+            worker.ended_by = (f"it did not stop within {timeout:g} s (QLAP_STOP_TIMEOUT) and "
+                               "was terminated")
             worker.process.terminate()
             worker.process.join(2.0)
         if worker.process.is_alive():
@@ -375,7 +379,7 @@ class RunManager:
                 del self._workers[worker.run_id]
                 code = worker.process.exitcode
                 self._unsettled[worker.run_id] = (
-                    failure_reason(worker.reason)
+                    failure_reason(worker.reason) or worker.ended_by
                     or f"the worker process died (exit code {code})")
             self._settle()
             return [w.run_id for w in gone]
