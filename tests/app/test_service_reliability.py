@@ -311,3 +311,19 @@ def test_streams_beyond_the_limit_are_429_and_a_closed_one_frees_its_slot(
         wait_for(lambda: http.get(f"{base}/api/health").json()["streams"] == 0)
         with http.stream("GET", url) as stream:
             assert stream.status_code == 200
+
+
+def test_a_study_started_elsewhere_counts_in_the_budget_by_its_running_agents(client,
+                                                                              app_settings):
+    log = runlog.RunLog(app_settings.db_path)
+    for condition in ("transfer", "non-transfer"):
+        agent = log.create_run({"steps": 10}, study_id=9, condition=condition)
+        log.update_run(agent, status="running", pid=os.getpid())  # alive: this very process
+    gone = log.create_run({"steps": 10}, study_id=9, condition="transfer")
+    log.update_run(gone, status="running", pid=2**22 + 12345)  # no such process
+    log.close()
+    assert client.get("/api/health").json()["processes"] == 2
+    refused = client.post("/api/runs", json={"steps": 100})
+    assert refused.status_code == 429
+    assert refused.json() == {"detail": "2 of the 2 processes allowed (QLAP_MAX_RUNS) are in use "
+                                        "by runs and studies; this needs 1"}
