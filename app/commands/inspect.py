@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from app.cli import CommandError, add_set_argument, parse_overrides
+from qlap.protocol import REPLACED
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -85,16 +86,22 @@ def world_stream(seed: int, steps: int, params) -> Iterator[tuple[dict | None, o
         world.close()
 
 
+REPLACED_COLUMN = "_replaced"
+"""The trace's extra reading column: 1.0 on a new block's first reading (``sim`` REPLACED)."""
+
+
 def trace_stream(path: Path, steps: int) -> Iterator[tuple[dict | None, object]]:
     """The same as :func:`world_stream`, replayed from a recorded trace."""
     variables, readings, motors, motor_names = load_trace(path)
     yield None, variables
     names = [v.name for v in variables]
+    if readings.shape[1] == len(names) + 1:  # the last column: the reading's "replaced" flag
+        names.append(REPLACED_COLUMN)
     for i in range(min(steps, len(motors))):
-        yield (
-            dict(zip(names, readings[i].tolist(), strict=True)),
-            dict(zip(motor_names, motors[i].tolist(), strict=True)),
-        )
+        reading = dict(zip(names, readings[i].tolist(), strict=True))
+        if reading.pop(REPLACED_COLUMN, 0.0) > 0.5:
+            reading[REPLACED] = 1.0
+        yield reading, dict(zip(motor_names, motors[i].tolist(), strict=True))
 
 
 def record_trace(path: Path, seed: int, steps: int, params) -> None:
@@ -105,7 +112,7 @@ def record_trace(path: Path, seed: int, steps: int, params) -> None:
     readings, motors = [], []
     motor_names = [v.name for v in variables if v.kind == "motor"]
     for reading, command in stream:
-        readings.append([reading[n] for n in names])
+        readings.append([reading[n] for n in names] + [reading.get(REPLACED, 0.0)])
         motors.append([command[n] for n in motor_names])
     np.savez_compressed(
         path,
@@ -114,6 +121,7 @@ def record_trace(path: Path, seed: int, steps: int, params) -> None:
         lows=np.array([v.low for v in variables]),
         highs=np.array([v.high for v in variables]),
         codes=np.array([json.dumps(list(v.values)) for v in variables]),
+        replaceable=np.array([bool(getattr(v, "replaceable", False)) for v in variables]),
         readings=np.array(readings),
         motors=np.array(motors),
         motor_names=np.array(motor_names),
@@ -126,14 +134,18 @@ def load_trace(path: Path):
     from qlap.protocol import VariableSpec
 
     with np.load(path) as data:
+        replaceable = (data["replaceable"] if "replaceable" in data
+                       else np.zeros(len(data["names"]), dtype=bool))
         variables = [
-            VariableSpec(str(n), str(k), float(lo), float(hi), tuple(json.loads(str(c))))
-            for n, k, lo, hi, c in zip(
+            VariableSpec(str(n), str(k), float(lo), float(hi), tuple(json.loads(str(c))),
+                         bool(r))
+            for n, k, lo, hi, c, r in zip(
                 data["names"],
                 data["kinds"],
                 data["lows"],
                 data["highs"],
                 data["codes"],
+                replaceable,
                 strict=True,
             )
         ]

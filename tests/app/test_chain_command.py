@@ -55,17 +55,17 @@ def test_a_synthetic_push_over_the_edge_is_one_reliable_chain():
 def test_chain_json_on_the_world(capsys):
     assert main(["chain", "--steps", "3000", "--seeds", "0", "--json"]) == 0
     [result] = json.loads(capsys.readouterr().out)
-    assert (result["seed"], result["steps"], result["falls"]) == (0, 3000, 2)
+    assert (result["seed"], result["steps"], result["falls"]) == (0, 3000, 1)
     assert [(x["name"], x["n"], x["successes"]) for x in result["links"]] == [
         ("hand moves", 55, 55),
-        ("hand reaches block", 3, 1),
+        ("hand reaches block", 0, 0),
         ("hand pushes block", 0, 0),
         ("block goes over the far edge", 0, 0),
         ("block goes over the left edge", 0, 0),
         ("block goes over the right edge", 0, 0),
         ("block pushed past the far edge", 0, 0),
-        ("block past the far edge falls", 1, 1),
-        ("block hits the floor", 2, 2),
+        ("block past the far edge falls", 0, 0),
+        ("block hits the floor", 1, 1),
     ]
 
 

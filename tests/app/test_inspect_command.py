@@ -28,7 +28,8 @@ def test_trace_replays_the_world_exactly(tmp_path, capsys):
     path = tmp_path / "trace.npz"
     record_trace(path, seed=1, steps=2000, params=Params())
     variables, readings, motors, names = load_trace(path)
-    assert (readings.shape, motors.shape, names) == ((2000, 12), (2000, 2), ["u_x", "u_y"])
+    # 12 variables and the "replaced" flag of a new block's first reading
+    assert (readings.shape, motors.shape, names) == ((2000, 13), (2000, 2), ["u_x", "u_y"])
     main(["inspect", "--steps", "2000", "--seed", "1", "--json"])
     live = json.loads(capsys.readouterr().out)
     main(["inspect", "--steps", "2000", "--trace", str(path), "--json"])

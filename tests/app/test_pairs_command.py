@@ -18,11 +18,14 @@ def test_pairs_json_for_a_consequent(checkpoints, capsys):
     assert code == 0
     data = json.loads(capsys.readouterr().out)
     assert data["step"] == 6000 and data["checkpoint"].endswith("step-6000")
-    first = data["pairs"][0]
-    assert (first["antecedent"], first["consequent"]) == ("u_x→(0, +∞)", "h_x'→+")
-    assert first["blockers"] == ["the DBN exists"]
-    assert first["dbn"]["text"] == "DBN#0⟨∅ : u_x→(0, +∞) ⇒ h_x'→+⟩"
-    assert len(data["pairs"]) == 3 and data["pairs_found"] > 3
+    # first a pair seen once (P 1.00), then the motor's (P 0.97 over 123)
+    once, motor = data["pairs"][:2]
+    assert (once["n_antecedent"], once["n_pair"], once["probability"]) == (1, 1, 1.0)
+    assert (motor["antecedent"], motor["consequent"]) == ("u_x→(0, +∞)", "h_x'→+")
+    assert (motor["n_antecedent"], motor["n_pair"]) == (123, 119)
+    assert motor["blockers"] == ["the DBN exists"]
+    assert motor["dbn"]["text"] == "DBN#0⟨∅ : u_x→(0, +∞) ⇒ h_x'→+⟩"
+    assert len(data["pairs"]) == 3 and data["pairs_found"] == 27
     assert all(p["consequent"] == "h_x'→+" for p in data["pairs"])
     probabilities = [p["probability"] for p in data["pairs"]]
     assert probabilities == sorted(probabilities, reverse=True)
@@ -46,7 +49,8 @@ def test_pairs_text_follows_restriction_1_to_the_best_predictor(checkpoints, cap
 @pytest.mark.parametrize(("extra", "message"), [
     ([], "give --consequent or --antecedent (or both)"),
     (["--consequent", ""], "give --consequent or --antecedent (or both)"),
-    (["--consequent", "bang->2"], "has no event 'bang->2'; its events on bang: bang→0, bang→1"),
+    # no bang→0: a new block's readings make no events (README, *The world*)
+    (["--consequent", "bang->2"], "has no event 'bang->2'; its events on bang: bang→1"),
     (["--antecedent", "foo->1"], "it has no variable 'foo'; its variables: u_x, u_y, h_x,"),
     (["--consequent", "bang→1", "--top", "0"], "--top must be at least 1, not 0"),
     (["--consequent", "bang→1", "--min-successes", "-1"], "--min-successes must be 0 or more"),

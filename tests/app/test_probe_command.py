@@ -21,9 +21,9 @@ def test_probe_json_of_the_latest_checkpoint(checkpoints, capsys):
     assert (data["step"], data["action"], data["max_steps"]) == (6000, "qa(h_x', (0, +∞))", 30)
     assert data["checkpoint"].endswith("step-6000")
     assert [p["dbn"] for p in data["plans"]] == ["DBN#0⟨∅ : u_x→(0, +∞) ⇒ h_x'→+⟩"]
-    # the hand is made to move right in every episode, babbling does it in three of the six
-    # (on the same babble stream: episode 2 starts with the hand moving right in both)
-    assert data["goal_steps"] == [2, 21, 1, 2, 1, 2] and data["calls"] == [4, 5, 1, 15, 10, 3]
+    # the hand is made to move right in five of the six episodes, babbling does it in three
+    # (on the same babble stream: episode 3 starts with the hand moving right in both)
+    assert data["goal_steps"] == [2, None, 1, 2, 1, 2] and data["calls"] == [4, 1, 1, 15, 10, 7]
     assert data["baseline_goal_steps"] == [20, None, 1, None, 10, None]
     assert len(data["labels"]) == len(data["baseline_labels"]) == 6
 
@@ -34,7 +34,7 @@ def test_probe_text_names_both_policies(checkpoints, capsys):
                  "--episodes", "6", "--steps", "30"]) == 0
     out = capsys.readouterr().out
     assert "qa(h_x', (0, +∞)) of the agent at step 6000" in out
-    assert "calling it: goal in 6/6 episodes" in out and "babbling  : goal in 3/6" in out
+    assert "calling it: goal in 5/6 episodes" in out and "babbling  : goal in 3/6" in out
 
 
 @pytest.mark.parametrize(("extra", "message"), [
