@@ -423,27 +423,15 @@ def metrics_json(
 ) -> str:
     """:func:`metrics` as a JSON array built by SQLite itself (no decoding and re-encoding of the
     JSON columns in Python: a long run's rows are large and the dashboard polls them)."""
-    columns = list(SCHEMA["metrics"]["columns"])
-    chosen = columns if not fields else fields
-    unknown = [name for name in chosen if name not in columns]
-    if unknown:
-        raise UnknownColumns("metrics", unknown)
-    pairs = ", ".join(
-        f"'{name}', json({name})" if name in JSON_COLUMNS else f"'{name}', {name}"
-        for name in chosen
-    )
-    sql = (f"select json_group_array(json_object({pairs})) from (select * from metrics "
-           "where run_id = ? and step > ? order by step limit ?)")
-    row = db.execute(sql, [run_id, since, -1 if limit is None else limit]).fetchone()
-    return row[0]
+    return metrics_batch(db, run_id, since, -1 if limit is None else limit, fields)[0]
 
 
 def metrics_batch(
     db: sqlite_utils.Database, run_id: int, since: int, limit: int,
     fields: list[str] | None = None,
 ) -> tuple[str, int, int | None]:
-    """Up to ``limit`` metrics rows with ``step > since`` as :func:`metrics_json` builds them,
-    with their count and last step: a live-update stream's next message, built in SQLite."""
+    """Up to ``limit`` (−1: all) metrics rows with ``step > since`` as a JSON array built in
+    SQLite, with their count and last step: a live-update stream's next message."""
     columns = list(SCHEMA["metrics"]["columns"])
     chosen = columns if not fields else fields
     unknown = [name for name in chosen if name not in columns]
