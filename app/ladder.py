@@ -103,12 +103,21 @@ def _experience(agent, readings: dict) -> dict | None:
     if "z_f" in readings:
         moved &= readings["z_f"] >= 6.99
 
-    def rate(mask: np.ndarray) -> float | None:
-        return None if not mask.any() else round(10_000 * float(moved[mask].mean()), 1)
+    def rate(mask: np.ndarray, what: np.ndarray = moved) -> float | None:
+        return None if not mask.any() else round(10_000 * float(what[mask].mean()), 1)
 
+    pinned = np.zeros(len(babbled), dtype=bool)  # the hand at a limit of its reach
+    for spec in agent.model.specs:
+        if spec["name"] in ("h_x", "h_y") and spec["name"] in readings:
+            x = readings[spec["name"]]
+            pinned |= (x <= spec["low"] + 0.01) | (x >= spec["high"] - 0.01)
     return {"babbled_steps": int(babbled.sum()), "own_steps": int((~babbled).sum()),
             "block_moved_per_10k_babbled": rate(babbled),
-            "block_moved_per_10k_own": rate(~babbled)}
+            "block_moved_per_10k_own": rate(~babbled),
+            "hand_at_reach_limit_babbled": None if not babbled.any()
+            else round(float(pinned[babbled].mean()), 3),
+            "hand_at_reach_limit_own": None if babbled.all()
+            else round(float(pinned[~babbled].mean()), 3)}
 
 
 def _direction(x: np.ndarray, replaced: np.ndarray, deadband: float) -> np.ndarray:

@@ -161,7 +161,9 @@ def print_ladder(result: dict) -> None:
     if seen:
         print(f"  the block moved on the table on {seen['block_moved_per_10k_babbled']} of "
               f"10 000 babbled steps ({seen['babbled_steps']} held), "
-              f"{seen['block_moved_per_10k_own']} of 10 000 of its own ({seen['own_steps']})")
+              f"{seen['block_moved_per_10k_own']} of 10 000 of its own ({seen['own_steps']}); "
+              f"the hand at a reach limit on {seen['hand_at_reach_limit_babbled']} and "
+              f"{seen['hand_at_reach_limit_own']} of them")
     for link in result["links"]:
         mark = "holds" if link["holds"] else "BROKEN"
         print(f"  [{mark:6}] {link['name']}")
