@@ -13,7 +13,16 @@ import importlib
 import sys
 
 COMMANDS = (
-    "world", "inspect", "chain", "run", "probe", "pairs", "ladder", "serve", "experiment", "report",
+    "world",
+    "inspect",
+    "chain",
+    "run",
+    "probe",
+    "pairs",
+    "ladder",
+    "serve",
+    "experiment",
+    "report",
     "bench",
 )
 
@@ -71,12 +80,14 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
 
 def add_episode_end_argument(parser: argparse.ArgumentParser) -> None:
     """``--episode-end {task,moved}``: when an evaluation episode ends besides on success and
-    after its steps (:attr:`app.runloop.RunConfig.episode_end`)."""
+    after its steps (:attr:`app.runs.loop.RunConfig.episode_end`)."""
     parser.add_argument(
-        "--episode-end", choices=("task", "moved"), default="task",
+        "--episode-end",
+        choices=("task", "moved"),
+        default="task",
         help="evaluation episodes end on success or after their steps (task, the default), or "
-             "also once the block was moved and came to rest on the table (moved: the paper's "
-             "'300 timesteps or until the block was moved', one stroke per episode)",
+        "also once the block was moved and came to rest on the table (moved: the paper's "
+        "'300 timesteps or until the block was moved', one stroke per episode)",
     )
 
 
@@ -109,12 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"app.commands.{name}")
-        except ModuleNotFoundError as error:
-            if error.name != f"app.commands.{name}":
-                raise
-            continue
+        module = importlib.import_module(f"app.commands.{name}")
         doc = (module.__doc__ or "").strip()
         sub = subparsers.add_parser(
             name,

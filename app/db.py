@@ -26,9 +26,20 @@ ACTIVE_STATUSES = ("created", "running", "stopping")
 SCHEMA: dict[str, dict[str, Any]] = {
     "runs": {
         "columns": {
-            "id": int, "name": str, "status": str, "config": str, "study_id": int,
-            "condition": str, "created_at": float, "started_at": float, "finished_at": float,
-            "pid": int, "viser_port": int, "step": int, "steps": int, "error": str,
+            "id": int,
+            "name": str,
+            "status": str,
+            "config": str,
+            "study_id": int,
+            "condition": str,
+            "created_at": float,
+            "started_at": float,
+            "finished_at": float,
+            "pid": int,
+            "viser_port": int,
+            "step": int,
+            "steps": int,
+            "error": str,
             "checkpoint": str,
         },
         "pk": "id",
@@ -37,35 +48,64 @@ SCHEMA: dict[str, dict[str, Any]] = {
     },
     "metrics": {
         "columns": {
-            "run_id": int, "step": int, "wall_time": float, "dbns": int, "plans": int,
-            "actions_open": int, "actions_full": int, "actions_closed": int,
-            "landmarks_total": int, "landmarks": str, "calls": str, "calls_total": str,
-            "bang_action": int, "bang_calls": int, "bang_calls_total": int,
+            "run_id": int,
+            "step": int,
+            "wall_time": float,
+            "dbns": int,
+            "plans": int,
+            "actions_open": int,
+            "actions_full": int,
+            "actions_closed": int,
+            "landmarks_total": int,
+            "landmarks": str,
+            "calls": str,
+            "calls_total": str,
+            "bang_action": int,
+            "bang_calls": int,
+            "bang_calls_total": int,
             "exploration_action": str,
-            "plan_stack": str, "steps_per_second": float, "blocks_replaced": int,
-            "falls": int, "block_moved_steps": int,
+            "plan_stack": str,
+            "steps_per_second": float,
+            "blocks_replaced": int,
+            "falls": int,
+            "block_moved_steps": int,
         },
         "pk": ("run_id", "step"),
     },
     "evaluations": {
         "columns": {
-            "run_id": int, "step": int, "mean_reward": float, "stderr": float,
-            "success_rate": float, "baseline_mean_reward": float, "baseline_stderr": float,
-            "episodes": int, "called_episodes": int, "paired_difference": float,
+            "run_id": int,
+            "step": int,
+            "mean_reward": float,
+            "stderr": float,
+            "success_rate": float,
+            "baseline_mean_reward": float,
+            "baseline_stderr": float,
+            "episodes": int,
+            "called_episodes": int,
+            "paired_difference": float,
             "paired_stderr": float,
         },
         "pk": ("run_id", "step"),
     },
     "landmark_changes": {
         "columns": {
-            "id": int, "run_id": int, "step": int, "variable": str, "value": float,
+            "id": int,
+            "run_id": int,
+            "step": int,
+            "variable": str,
+            "value": float,
             "change": str,
         },
         "pk": "id",
     },
     "action_changes": {
         "columns": {
-            "id": int, "run_id": int, "step": int, "action": str, "status": str,
+            "id": int,
+            "run_id": int,
+            "step": int,
+            "action": str,
+            "status": str,
             "previous": str,
         },
         "pk": "id",
@@ -128,8 +168,11 @@ def ensure_schema(db: sqlite_utils.Database) -> None:
     with db.atomic():
         for name, spec in SCHEMA.items():
             db[name].create(
-                spec["columns"], pk=spec["pk"], not_null=spec.get("not_null"),
-                defaults=spec.get("defaults"), if_not_exists=True,
+                spec["columns"],
+                pk=spec["pk"],
+                not_null=spec.get("not_null"),
+                defaults=spec.get("defaults"),
+                if_not_exists=True,
             )
             existing = db[name].columns_dict
             for column, kind in spec["columns"].items():
@@ -145,8 +188,9 @@ def _ensure_autoincrement(db: sqlite_utils.Database, table: str) -> None:
     """Give ``table``'s integer key AUTOINCREMENT, so an id is never handed out twice (a
     bookmark of a deleted run must not show a newer one).  A table made without it (a new one
     by sqlite-utils, or a log of an older version) is rebuilt with its rows and ids kept."""
-    sql = db.execute("select sql from sqlite_master where type = 'table' and name = ?",
-                     [table]).fetchone()[0]
+    sql = db.execute(
+        "select sql from sqlite_master where type = 'table' and name = ?", [table]
+    ).fetchone()[0]
     if "AUTOINCREMENT" in sql.upper():
         return
     key = re.compile(r"(\[id\]|\"id\"|\bid\b)\s+INTEGER\s+PRIMARY\s+KEY", re.IGNORECASE)
@@ -154,10 +198,12 @@ def _ensure_autoincrement(db: sqlite_utils.Database, table: str) -> None:
         raise RuntimeError(f"table {table} has no integer id key: {sql}")
     rebuilt = key.sub(r"\1 INTEGER PRIMARY KEY AUTOINCREMENT", sql, count=1)
     rebuilt = rebuilt.replace(f"[{table}]", f"[{table}_new]", 1).replace(
-        f'"{table}"', f'"{table}_new"', 1)
+        f'"{table}"', f'"{table}_new"', 1
+    )
     if f"{table}_new" not in rebuilt:
-        rebuilt = re.sub(rf"(CREATE TABLE\s+){table}\b", rf"\1{table}_new", rebuilt, count=1,
-                         flags=re.IGNORECASE)
+        rebuilt = re.sub(
+            rf"(CREATE TABLE\s+){table}\b", rf"\1{table}_new", rebuilt, count=1, flags=re.IGNORECASE
+        )
     db.execute(f"drop table if exists [{table}_new]")
     db.execute(rebuilt)
     db.execute(f"insert into [{table}_new] select * from [{table}]")
@@ -241,13 +287,18 @@ def evaluation_row(run_id: int, step: int, result: Any) -> dict[str, Any]:
     if episodes is None and rewards is not None:
         episodes = len(rewards)
     return {
-        "run_id": run_id, "step": int(step), "mean_reward": get("mean_reward"),
-        "stderr": get("stderr"), "success_rate": get("success_rate"),
+        "run_id": run_id,
+        "step": int(step),
+        "mean_reward": get("mean_reward"),
+        "stderr": get("stderr"),
+        "success_rate": get("success_rate"),
         "baseline_mean_reward": get("baseline_mean_reward"),
-        "baseline_stderr": get("baseline_stderr"), "episodes": episodes,
+        "baseline_stderr": get("baseline_stderr"),
+        "episodes": episodes,
         # session 8 on: episodes that called qa(bang, 1), own − babbling reward by episode
         "called_episodes": get("called_episodes"),
-        "paired_difference": get("paired_difference"), "paired_stderr": get("paired_stderr"),
+        "paired_difference": get("paired_difference"),
+        "paired_stderr": get("paired_stderr"),
     }
 
 
@@ -263,19 +314,31 @@ class RunLog:
         self.path = Path(path)
         self.db = connect(self.path)
         self._pending: dict[str, list[dict[str, Any]]] = {
-            "metrics": [], "landmark_changes": [], "action_changes": [], "structures": [],
+            "metrics": [],
+            "landmark_changes": [],
+            "action_changes": [],
+            "structures": [],
         }
         self._steps: dict[int, int] = {}
 
     def create_run(
-        self, config: Mapping[str, Any], name: str | None = None, study_id: int | None = None,
-        condition: str | None = None, steps: int | None = None,
+        self,
+        config: Mapping[str, Any],
+        name: str | None = None,
+        study_id: int | None = None,
+        condition: str | None = None,
+        steps: int | None = None,
     ) -> int:
         """Insert a run row (status ``created``) and return its id."""
         row = {
-            "name": name, "status": "created", "config": _dumps(dict(config)),
-            "study_id": study_id, "condition": condition, "created_at": time.time(),
-            "step": 0, "steps": steps if steps is not None else config.get("steps"),
+            "name": name,
+            "status": "created",
+            "config": _dumps(dict(config)),
+            "study_id": study_id,
+            "condition": condition,
+            "created_at": time.time(),
+            "step": 0,
+            "steps": steps if steps is not None else config.get("steps"),
         }
         with self.db.atomic():
             return int(self.db["runs"].insert(row).last_pk)
@@ -307,26 +370,40 @@ class RunLog:
         self, run_id: int, step: int, variable: str, value: float, change: str = "added"
     ) -> None:
         """Buffer a landmark that was ``added`` to (or ``removed`` from) ``variable``."""
-        self._pending["landmark_changes"].append({
-            "run_id": run_id, "step": int(step), "variable": variable, "value": float(value),
-            "change": change,
-        })
+        self._pending["landmark_changes"].append(
+            {
+                "run_id": run_id,
+                "step": int(step),
+                "variable": variable,
+                "value": float(value),
+                "change": change,
+            }
+        )
 
     def log_action_change(
         self, run_id: int, step: int, action: str, status: str, previous: str | None
     ) -> None:
         """Buffer an action's move to ``status`` (``open``/``full``/``closed``/``deleted``)."""
-        self._pending["action_changes"].append({
-            "run_id": run_id, "step": int(step), "action": action, "status": status,
-            "previous": previous,
-        })
+        self._pending["action_changes"].append(
+            {
+                "run_id": run_id,
+                "step": int(step),
+                "action": action,
+                "status": status,
+                "previous": previous,
+            }
+        )
 
     def log_structure(self, run_id: int, step: int, structure: Mapping[str, Any]) -> None:
         """Buffer the agent's learned structure (latest only is kept)."""
-        self._pending["structures"] = [{
-            "run_id": run_id, "step": int(step), "structure": _dumps(dict(structure)),
-            "updated_at": time.time(),
-        }]
+        self._pending["structures"] = [
+            {
+                "run_id": run_id,
+                "step": int(step),
+                "structure": _dumps(dict(structure)),
+                "updated_at": time.time(),
+            }
+        ]
 
     def log_step(self, run_id: int, step: int) -> None:
         """Buffer the run row's ``step`` (the last step logged)."""
@@ -336,8 +413,9 @@ class RunLog:
         """Write an evaluation result at once (after flushing the buffer)."""
         self.flush()
         with self.db.atomic():
-            self.db["evaluations"].upsert(evaluation_row(run_id, step, result),
-                                          pk=("run_id", "step"))
+            self.db["evaluations"].upsert(
+                evaluation_row(run_id, step, result), pk=("run_id", "step")
+            )
 
     def flush(self) -> None:
         """Write everything buffered in one transaction."""
@@ -403,8 +481,9 @@ def metrics(
 
 def latest_metrics(db: sqlite_utils.Database, run_id: int) -> dict[str, Any] | None:
     """A run's last metrics row, or ``None``."""
-    rows = list(db.query("select * from metrics where run_id = ? order by step desc limit 1",
-                         [run_id]))
+    rows = list(
+        db.query("select * from metrics where run_id = ? order by step desc limit 1", [run_id])
+    )
     return _decode(rows[0]) if rows else None
 
 
@@ -413,12 +492,16 @@ class UnknownColumns(ValueError):
 
     def __init__(self, table: str, unknown: list[str]):
         known = ", ".join(SCHEMA[table]["columns"])
-        super().__init__(f"fields: unknown column(s) {', '.join(unknown)} of {table}; "
-                         f"known: {known}")
+        super().__init__(
+            f"fields: unknown column(s) {', '.join(unknown)} of {table}; known: {known}"
+        )
 
 
 def metrics_json(
-    db: sqlite_utils.Database, run_id: int, since: int = -1, limit: int | None = None,
+    db: sqlite_utils.Database,
+    run_id: int,
+    since: int = -1,
+    limit: int | None = None,
     fields: list[str] | None = None,
 ) -> str:
     """:func:`metrics` as a JSON array built by SQLite itself (no decoding and re-encoding of the
@@ -427,7 +510,10 @@ def metrics_json(
 
 
 def metrics_batch(
-    db: sqlite_utils.Database, run_id: int, since: int, limit: int,
+    db: sqlite_utils.Database,
+    run_id: int,
+    since: int,
+    limit: int,
     fields: list[str] | None = None,
 ) -> tuple[str, int, int | None]:
     """Up to ``limit`` (−1: all) metrics rows with ``step > since`` as a JSON array built in
@@ -441,8 +527,10 @@ def metrics_batch(
         f"'{name}', json({name})" if name in JSON_COLUMNS else f"'{name}', {name}"
         for name in chosen
     )
-    sql = (f"select json_group_array(json_object({pairs})), count(*), max(step) from "
-           "(select * from metrics where run_id = ? and step > ? order by step limit ?)")
+    sql = (
+        f"select json_group_array(json_object({pairs})), count(*), max(step) from "
+        "(select * from metrics where run_id = ? and step > ? order by step limit ?)"
+    )
     text, count, last = db.execute(sql, [run_id, since, limit]).fetchone()
     return text, int(count), last
 
@@ -479,18 +567,27 @@ def mark_interrupted(
     process (a study's) may be between creating its row and starting it.
     """
     placeholders = ",".join("?" for _ in ACTIVE_STATUSES)
-    rows = list(db.query(
-        f"select id, pid, created_at from runs where status in ({placeholders})",
-        list(ACTIVE_STATUSES)))
+    rows = list(
+        db.query(
+            f"select id, pid, created_at from runs where status in ({placeholders})",
+            list(ACTIVE_STATUSES),
+        )
+    )
     now = time.time()
-    dead = [row["id"] for row in rows
-            if (row["pid"] is None and now - row["created_at"] > grace)
-            or (row["pid"] is not None and not is_alive(row["pid"]))]
+    dead = [
+        row["id"]
+        for row in rows
+        if (row["pid"] is None and now - row["created_at"] > grace)
+        or (row["pid"] is not None and not is_alive(row["pid"]))
+    ]
     with db.atomic():
         for run_id in dead:
-            db["runs"].update(run_id, {
-                "status": "interrupted", "finished_at": time.time(),
-                "error": "the process running it was gone when the app started",
-            })
+            db["runs"].update(
+                run_id,
+                {
+                    "status": "interrupted",
+                    "finished_at": time.time(),
+                    "error": "the process running it was gone when the app started",
+                },
+            )
     return dead
-

@@ -28,7 +28,9 @@ from fastapi.staticfiles import StaticFiles
 
 from app.api.guard import Guard
 from app.db import RunNotFound, UnknownColumns
-from app.manager import (
+from app.diagnostics.pairs import UnknownEventError
+from app.runs.loop import RunConfigError
+from app.runs.manager import (
     DatabaseUnwritable,
     RunLimitReached,
     RunManager,
@@ -38,18 +40,22 @@ from app.manager import (
     RunOfStudy,
     RunStillActive,
 )
-from app.pairs import UnknownEventError
-from app.runloop import RunConfigError
 from app.settings import Settings
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
 ROUTERS = ("app.api.runs", "app.api.metrics", "app.api.structure", "app.api.studies")
 ERROR_STATUS = {
-    RunNotFound: 404, RunNotActive: 409, RunNotOwned: 409, RunStillActive: 409,
-    RunNotResumable: 409, RunOfStudy: 409,
+    RunNotFound: 404,
+    RunNotActive: 409,
+    RunNotOwned: 409,
+    RunStillActive: 409,
+    RunNotResumable: 409,
+    RunOfStudy: 409,
     RunLimitReached: 429,
-    RunConfigError: 422, UnknownColumns: 422, UnknownEventError: 422,
+    RunConfigError: 422,
+    UnknownColumns: 422,
+    UnknownEventError: 422,
     DatabaseUnwritable: 503,
 }
 LOG = logging.getLogger("qlap.api")
@@ -58,8 +64,7 @@ LOG = logging.getLogger("qlap.api")
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The app for ``settings`` (default: from the environment)."""
     settings = settings or Settings.from_env()
-    app = FastAPI(title="QLAP", summary="Watch a developing agent learn, live.",
-                  lifespan=_lifespan)
+    app = FastAPI(title="QLAP", summary="Watch a developing agent learn, live.", lifespan=_lifespan)
     app.state.settings = settings
     for module_name in ROUTERS:
         _include(app, module_name)
@@ -88,13 +93,7 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
 
 
 def _include(app: FastAPI, module_name: str) -> None:
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as error:
-        if error.name != module_name:
-            raise
-        return
-    app.include_router(module.router)
+    app.include_router(importlib.import_module(module_name).router)
 
 
 def _named_error(code: int):
@@ -123,8 +122,7 @@ async def _database_error(request: Request, error: sqlite3.Error) -> JSONRespons
 async def _server_error(request: Request, error: Exception) -> JSONResponse:
     """A bug: logged with its traceback; the answer names no file, path or line."""
     LOG.error("%s %s failed", request.method, request.url.path, exc_info=error)
-    return JSONResponse({"detail": "internal server error (logged by the server)"},
-                        status_code=500)
+    return JSONResponse({"detail": "internal server error (logged by the server)"}, status_code=500)
 
 
 def _field(problem: dict) -> str:
@@ -142,10 +140,14 @@ def _health(app: FastAPI) -> None:
         manager: RunManager = request.app.state.manager
         manager.check_writable()
         slots = getattr(request.app.state, "stream_slots", None)
-        return {"writable": manager.write_error is None, "reason": manager.write_error,
-                "processes": manager.budget_used(), "max_processes": manager.settings.max_runs,
-                "streams": slots.open if slots is not None else 0,
-                "max_streams": manager.settings.max_streams}
+        return {
+            "writable": manager.write_error is None,
+            "reason": manager.write_error,
+            "processes": manager.budget_used(),
+            "max_processes": manager.settings.max_runs,
+            "streams": slots.open if slots is not None else 0,
+            "max_streams": manager.settings.max_streams,
+        }
 
 
 def _serve_files(app: FastAPI) -> None:

@@ -56,8 +56,9 @@ class Settings:
     def __post_init__(self) -> None:
         object.__setattr__(self, "db_path", Path(self.db_path))
         object.__setattr__(self, "data_dir", Path(self.data_dir))
-        object.__setattr__(self, "allowed_hosts",
-                           tuple(h.strip().lower() for h in self.allowed_hosts if h.strip()))
+        object.__setattr__(
+            self, "allowed_hosts", tuple(h.strip().lower() for h in self.allowed_hosts if h.strip())
+        )
         object.__setattr__(self, "token", self.token or None)
 
     @property

@@ -64,7 +64,7 @@ def latest_checkpoint(directory: str | Path, prefix: str = "step-") -> Path | No
         return None
     best: tuple[int, Path] | None = None
     for json_path in folder.glob(f"{prefix}*.json"):
-        step_text = json_path.stem[len(prefix):]
+        step_text = json_path.stem[len(prefix) :]
         if not step_text.isdigit() or not json_path.with_suffix(".npz").exists():
             continue
         if best is None or int(step_text) > best[0]:

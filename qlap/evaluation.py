@@ -101,9 +101,7 @@ class EvaluationResult:
     @property
     def called_successes(self) -> int:
         """Successful episodes in which the task action was called."""
-        return sum(
-            c > 0 and r > 0 for c, r in zip(self.task_calls, self.rewards, strict=False)
-        )
+        return sum(c > 0 and r > 0 for c, r in zip(self.task_calls, self.rewards, strict=False))
 
     def to_dict(self) -> dict:
         """A JSON-ready dict."""
@@ -160,7 +158,8 @@ class EndWhenMoved:
         """Whether the episode ends (failed) after this step."""
         if any(
             abs(after[k] - before[k]) > self.tolerance
-            for k in self.variables if k in after and k in before
+            for k in self.variables
+            if k in after and k in before
         ):
             self.moved, self.still = True, 0
             return False
@@ -234,8 +233,12 @@ def run_episodes(
 
 
 def evaluate_babbling(
-    world, episodes: int = 100, max_steps: int = 300, seed: int = 0,
-    params: Params = Params(), end: EndWhenMoved | None = None,
+    world,
+    episodes: int = 100,
+    max_steps: int = 300,
+    seed: int = 0,
+    params: Params = Params(),
+    end: EndWhenMoved | None = None,
 ) -> Episodes:
     """The babbling baseline alone (§9)."""
     seeds, policy_seed = _seeds(seed, episodes)
@@ -268,17 +271,32 @@ def evaluate(
     has_action = frozen.task is not None
     if has_action:
         name = frozen.action(task).name
-        own = run_episodes(frozen.step, frozen.begin_episode, world, seeds, max_steps, end,
-                           lambda: frozen.counters.calls(name))
+        own = run_episodes(
+            frozen.step,
+            frozen.begin_episode,
+            world,
+            seeds,
+            max_steps,
+            end,
+            lambda: frozen.counters.calls(name),
+        )
     else:
         own = baseline
     return EvaluationResult(
-        step=int(agent.t), episodes=episodes,
-        mean_reward=own.mean, stderr=own.stderr, success_rate=own.success_rate,
-        rewards=own.rewards, steps=own.steps,
-        baseline_mean_reward=baseline.mean, baseline_stderr=baseline.stderr,
-        baseline_success_rate=baseline.success_rate, baseline_rewards=baseline.rewards,
-        has_task_action=has_action, seed=seed, episode_end=episode_end_name(end),
+        step=int(agent.t),
+        episodes=episodes,
+        mean_reward=own.mean,
+        stderr=own.stderr,
+        success_rate=own.success_rate,
+        rewards=own.rewards,
+        steps=own.steps,
+        baseline_mean_reward=baseline.mean,
+        baseline_stderr=baseline.stderr,
+        baseline_success_rate=baseline.success_rate,
+        baseline_rewards=baseline.rewards,
+        has_task_action=has_action,
+        seed=seed,
+        episode_end=episode_end_name(end),
         task_calls=own.calls if has_action else (0,) * len(own.rewards),
     )
 
@@ -392,7 +410,11 @@ def probe(
     own = run(agent.frozen(seed=policy_seed, task=action))
     baseline = run(agent.frozen(seed=policy_seed, task=None))
     return ProbeResult(
-        action=found.name, max_steps=max_steps,
-        goal_steps=tuple(own[0]), calls=tuple(own[1]), labels=tuple(own[2]),
-        baseline_goal_steps=tuple(baseline[0]), baseline_labels=tuple(baseline[2]),
+        action=found.name,
+        max_steps=max_steps,
+        goal_steps=tuple(own[0]),
+        calls=tuple(own[1]),
+        labels=tuple(own[2]),
+        baseline_goal_steps=tuple(baseline[0]),
+        baseline_labels=tuple(baseline[2]),
     )

@@ -44,13 +44,20 @@ class Babble:
     until: int
 
     def to_dict(self) -> dict:
-        return {"kind": "babble", "commands": dict(self.commands), "holds": dict(self.holds),
-                "until": self.until}
+        return {
+            "kind": "babble",
+            "commands": dict(self.commands),
+            "holds": dict(self.holds),
+            "until": self.until,
+        }
 
     @classmethod
     def from_dict(cls, data: dict) -> Babble:
-        return cls({k: float(v) for k, v in data["commands"].items()},
-                   {k: int(v) for k, v in data["holds"].items()}, int(data["until"]))
+        return cls(
+            {k: float(v) for k, v in data["commands"].items()},
+            {k: int(v) for k, v in data["holds"].items()},
+            int(data["until"]),
+        )
 
 
 def _hold(params: Params, rng: np.random.Generator) -> int:
@@ -66,7 +73,10 @@ def refresh_babble(babble: Babble, t: int, params: Params, rng: np.random.Genera
 
 
 def start_babble(
-    motors: Sequence[str], t: int, params: Params, rng: np.random.Generator,
+    motors: Sequence[str],
+    t: int,
+    params: Params,
+    rng: np.random.Generator,
     previous: Babble | None = None,
 ) -> Babble:
     """A new babble from step ``t`` lasting a uniform hold; motors still holding a value from
@@ -115,9 +125,7 @@ class Babbler:
         return self.commands()
 
 
-def choose_action(
-    actions: Sequence[Action], params: Params, rng: np.random.Generator
-) -> Action:
+def choose_action(actions: Sequence[Action], params: Params, rng: np.random.Generator) -> Action:
     """The action to practise among ``actions`` (non-empty, non-motor), by ``action_choice``."""
     assert actions, "choose_action needs at least one action"
     if params.action_choice == "random":

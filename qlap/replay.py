@@ -64,10 +64,14 @@ class Replay:
                 index = variable.indices(np.nan_to_num(x))
             values[:, column] = np.where(ok, index, 0)
             known[:, column] = ok
-        continuous = np.stack(
-            [readings.get(model.variables[name].source, missing) for name in model.learnable],
-            axis=1,
-        ) if model.learnable else np.zeros((n, 0))
+        continuous = (
+            np.stack(
+                [readings.get(model.variables[name].source, missing) for name in model.learnable],
+                axis=1,
+            )
+            if model.learnable
+            else np.zeros((n, 0))
+        )
         return cls(values, known, fresh, continuous)
 
     def holds(self, model, event) -> np.ndarray | None:

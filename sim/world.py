@@ -270,7 +270,9 @@ class World:
             return pose
         linear, angular = p.getBaseVelocity(self._block, physicsClientId=client)
         p.resetBasePositionAndOrientation(
-            self._block, position, p.getQuaternionFromEuler((roll, pitch, 0.0)),
+            self._block,
+            position,
+            p.getQuaternionFromEuler((roll, pitch, 0.0)),
             physicsClientId=client,
         )
         p.resetBaseVelocity(

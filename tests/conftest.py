@@ -13,15 +13,22 @@ import pytest
 # --- real-browser tests: Debian's Chromium, never a downloaded browser ---------------------
 
 CHROMIUM = Path("/usr/bin/chromium")
-BROWSER_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                "--disable-component-update", "--disable-sync", "--no-first-run"]
+BROWSER_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
 
 
 @pytest.fixture
 def launch_chromium() -> Callable:
     """``launch(playwright)`` starts the system Chromium headless with offline-safe flags."""
-    return lambda playwright: playwright.chromium.launch(executable_path=str(CHROMIUM),
-                                                         args=BROWSER_ARGS)
+    return lambda playwright: playwright.chromium.launch(
+        executable_path=str(CHROMIUM), args=BROWSER_ARGS
+    )
 
 
 @pytest.fixture
@@ -39,8 +46,11 @@ def serve_app() -> Iterator[Callable]:
             probe.bind(("127.0.0.1", 0))
             port = probe.getsockname()[1]
         app = create_app(settings)
-        server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port,
-                                               log_level="warning", timeout_graceful_shutdown=2))
+        server = uvicorn.Server(
+            uvicorn.Config(
+                app, host="127.0.0.1", port=port, log_level="warning", timeout_graceful_shutdown=2
+            )
+        )
         thread = threading.Thread(target=server.run, daemon=True)
         thread.start()
         started.append((app, server, thread))
@@ -56,6 +66,7 @@ def serve_app() -> Iterator[Callable]:
         server.should_exit = True
         thread.join(30)
 
+
 # --- app (issue 5): settings in a temporary folder, a TestClient, waiting on the log -------
 
 
@@ -64,8 +75,15 @@ def app_settings(tmp_path: Path):
     """Settings whose log and checkpoints live in ``tmp_path``; small log interval, no 3D view."""
     from app.settings import Settings
 
-    return Settings(db_path=tmp_path / "qlap.db", data_dir=tmp_path, max_runs=2, log_every=200,
-                    view=False, stop_timeout=30.0, allowed_hosts=("testserver",))
+    return Settings(
+        db_path=tmp_path / "qlap.db",
+        data_dir=tmp_path,
+        max_runs=2,
+        log_every=200,
+        view=False,
+        stop_timeout=30.0,
+        allowed_hosts=("testserver",),
+    )
 
 
 @pytest.fixture
@@ -106,7 +124,21 @@ def saved_run(tmp_path_factory) -> Path:
     from app.cli import main
 
     folder = tmp_path_factory.mktemp("saved-run")
-    code = main(["run", "--steps", "6000", "--seed", "2", "--evaluate-every", "0",
-                 "--checkpoint-every", "3000", "--checkpoint-dir", str(folder), "--quiet"])
+    code = main(
+        [
+            "run",
+            "--steps",
+            "6000",
+            "--seed",
+            "2",
+            "--evaluate-every",
+            "0",
+            "--checkpoint-every",
+            "3000",
+            "--checkpoint-dir",
+            str(folder),
+            "--quiet",
+        ]
+    )
     assert code == 0
     return folder

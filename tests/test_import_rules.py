@@ -26,13 +26,17 @@ def _imports(folder: str) -> dict[str, set[str]]:
 
 def test_qlap_imports_only_numpy_scipy_and_the_standard_library() -> None:
     allowed = set(sys.stdlib_module_names) | {"numpy", "scipy", "qlap", "__future__"}
-    offending = {path: sorted(names - allowed) for path, names in _imports("qlap").items()
-                 if names - allowed}
+    offending = {
+        path: sorted(names - allowed) for path, names in _imports("qlap").items() if names - allowed
+    }
     assert offending == {}
 
 
 def test_sim_knows_nothing_of_qlap_or_the_app() -> None:
-    offending = {path: sorted(names & {"qlap", "app"}) for path, names in _imports("sim").items()
-                 if names & {"qlap", "app"}}
+    offending = {
+        path: sorted(names & {"qlap", "app"})
+        for path, names in _imports("sim").items()
+        if names & {"qlap", "app"}
+    }
     assert offending == {}
     assert len(_imports("sim")) >= 5 and len(_imports("qlap")) >= 10

@@ -1,5 +1,5 @@
 """The REST API (DESIGN.md, "HTTP API and dashboard"): one thin router per resource.
 
 Routers read the log through a connection per request and ask the run manager
-(:class:`app.manager.RunManager`) to start, stop and delete runs; they never touch processes.
+(:class:`app.runs.manager.RunManager`) to start, stop and delete runs; they never touch processes.
 """

@@ -10,7 +10,7 @@ from fastapi import Path as FastPath
 from fastapi import Query, Request
 
 from app import db as runlog
-from app.manager import RunManager
+from app.runs.manager import RunManager
 from app.settings import Settings
 
 
@@ -44,10 +44,16 @@ def error_responses() -> dict:
     :class:`app.api.models.ErrorBody`; a 422's ``detail`` is a string or a list of problems)."""
     from app.api.models import ErrorBody
 
-    words = {400: "Host not allowed", 401: "token missing or wrong",
-             403: "cross-origin request refused", 404: "not found",
-             409: "not in a state for this", 413: "request body over 1 MB",
-             415: "request body not JSON", 422: "bad input, naming the field",
-             429: "process budget or stream limit reached",
-             503: "the run log cannot be written now"}
+    words = {
+        400: "Host not allowed",
+        401: "token missing or wrong",
+        403: "cross-origin request refused",
+        404: "not found",
+        409: "not in a state for this",
+        413: "request body over 1 MB",
+        415: "request body not JSON",
+        422: "bad input, naming the field",
+        429: "process budget or stream limit reached",
+        503: "the run log cannot be written now",
+    }
     return {code: {"model": ErrorBody, "description": text} for code, text in words.items()}

@@ -96,15 +96,19 @@ class Guard:
             body = await _bounded_body(headers, receive)
             if body is None:
                 await _error(413, f"the request body is larger than {BODY_LIMIT} bytes")(
-                    scope, receive, send)
+                    scope, receive, send
+                )
                 return
             receive = _replay(body, receive)
         await self.app(scope, receive, send)
 
     def _refusal(self, scope: Scope, headers: Headers) -> Any:
         if not self.host_allowed(host_name(headers.get("host", ""))):
-            return _error(400, "this Host is not allowed; serve with --allow-host NAME "
-                               "(or QLAP_ALLOWED_HOSTS) to accept it")
+            return _error(
+                400,
+                "this Host is not allowed; serve with --allow-host NAME "
+                "(or QLAP_ALLOWED_HOSTS) to accept it",
+            )
         path = scope.get("path", "")
         if path == "/" and self.settings.token:
             given = parse_qs(scope.get("query_string", b"").decode("latin-1")).get("token")
@@ -118,8 +122,11 @@ class Guard:
             if kind is not None and kind.split(";", 1)[0].strip().lower() != "application/json":
                 return _error(415, "request bodies must be JSON (Content-Type: application/json)")
         if path.startswith("/api") and not self.token_ok(headers):
-            response = _error(401, "this server needs its token: send 'Authorization: Bearer "
-                                   "TOKEN', or open the dashboard at /?token=TOKEN")
+            response = _error(
+                401,
+                "this server needs its token: send 'Authorization: Bearer "
+                "TOKEN', or open the dashboard at /?token=TOKEN",
+            )
             response.headers["WWW-Authenticate"] = "Bearer"
             return response
         return None
@@ -137,10 +144,15 @@ def _cross_origin(headers: Headers) -> str | None:
     if origin is not None:
         parts = urlsplit(origin)
         host = headers.get("host", "").strip().lower()
-        if origin == "null" or parts.netloc.lower() != host or parts.scheme not in ("http",
-                                                                                     "https"):
-            return "cross-origin request refused: this API only takes state-changing " \
-                   "requests from its own pages"
+        if (
+            origin == "null"
+            or parts.netloc.lower() != host
+            or parts.scheme not in ("http", "https")
+        ):
+            return (
+                "cross-origin request refused: this API only takes state-changing "
+                "requests from its own pages"
+            )
     elif headers.get("sec-fetch-site", "same-origin") not in ("same-origin", "none"):
         return "cross-site request refused"
     return None
@@ -149,8 +161,9 @@ def _cross_origin(headers: Headers) -> str | None:
 async def _bounded_body(headers: Headers, receive: Receive) -> bytes | None:
     """The whole request body, or ``None`` once it passes :data:`BODY_LIMIT`."""
     length = headers.get("content-length")
-    if length is not None and (not length.isascii() or not length.isdigit()
-                               or int(length) > BODY_LIMIT):
+    if length is not None and (
+        not length.isascii() or not length.isdigit() or int(length) > BODY_LIMIT
+    ):
         return None
     chunks: list[bytes] = []
     size = 0

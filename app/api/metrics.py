@@ -48,13 +48,17 @@ def _fields(fields: str | None) -> list[str] | None:
     return list(dict.fromkeys(name.strip() for name in fields.split(",") if name.strip())) or None
 
 
-Fields = Annotated[str | None, Query(max_length=MAX_FIELDS_TEXT,
-                                     description="comma-separated columns; default all")]
+Fields = Annotated[
+    str | None,
+    Query(max_length=MAX_FIELDS_TEXT, description="comma-separated columns; default all"),
+]
 
 
 @router.get("/metrics", response_model=list[Metric])
 def metrics(
-    run_id: RunId, database: Database, since: Since = -1,
+    run_id: RunId,
+    database: Database,
+    since: Since = -1,
     limit: Annotated[int | None, Query(gt=0, le=MAX_INT)] = None,
     fields: Fields = None,
 ) -> Response:
@@ -96,9 +100,11 @@ class StreamSlots:
     def take(self) -> Callable[[], None]:
         """A slot's release (idempotent); 429 when all are taken."""
         if self.open >= self.limit:
-            raise HTTPException(status.HTTP_429_TOO_MANY_REQUESTS,
-                                f"{self.limit} live-update streams already open, the most "
-                                "allowed (QLAP_MAX_STREAMS); poll /metrics?since=STEP instead")
+            raise HTTPException(
+                status.HTTP_429_TOO_MANY_REQUESTS,
+                f"{self.limit} live-update streams already open, the most "
+                "allowed (QLAP_MAX_STREAMS); poll /metrics?since=STEP instead",
+            )
         self.open += 1
         released = False
 
@@ -118,12 +124,19 @@ def stream_slots(request: Request) -> StreamSlots:
     return state.stream_slots
 
 
-@router.get("/events", responses={200: {
-    "description": "server-sent events: `metrics` (a JSON array of rows, `id:` its last step) "
-                   "and `run` (the run row)",
-    "content": {"text/event-stream": {}}}})
-async def events(run_id: RunId, request: Request, since: Since = -1,
-                 fields: Fields = None) -> StreamingResponse:
+@router.get(
+    "/events",
+    responses={
+        200: {
+            "description": "server-sent events: `metrics` (a JSON array of rows, `id:` its last "
+            "step) and `run` (the run row)",
+            "content": {"text/event-stream": {}},
+        }
+    },
+)
+async def events(
+    run_id: RunId, request: Request, since: Since = -1, fields: Fields = None
+) -> StreamingResponse:
     """Server-sent events: ``metrics`` (new rows, at most 100 an event) and ``run`` (the run
     row) as they are logged; 429 when ``QLAP_MAX_STREAMS`` streams are open."""
     slots = stream_slots(request)
@@ -136,9 +149,12 @@ async def events(run_id: RunId, request: Request, since: Since = -1,
     start = int(resume) if _EVENT_ID.fullmatch(resume) else since
     release = slots.take()
     stream = _event_stream(request, slots, release, path, run_id, start, chosen)
-    return StreamingResponse(stream, media_type="text/event-stream",
-                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
-                             background=BackgroundTask(release))
+    return StreamingResponse(
+        stream,
+        media_type="text/event-stream",
+        headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
+        background=BackgroundTask(release),
+    )
 
 
 def _read(path: Any, reader: Any, *args: Any) -> Any:
@@ -149,8 +165,9 @@ def _read(path: Any, reader: Any, *args: Any) -> Any:
         database.close()
 
 
-def _look(path: Any, run_id: int, since: int, fields: list[str] | None
-          ) -> tuple[str, int, int | None, dict[str, Any]]:
+def _look(
+    path: Any, run_id: int, since: int, fields: list[str] | None
+) -> tuple[str, int, int | None, dict[str, Any]]:
     """One look at the log for a stream: its next metrics message and the run row."""
     database = runlog.connect(path, readonly=True)
     try:
@@ -165,9 +182,15 @@ async def _in_thread(slots: StreamSlots, function: Callable, *args: Any) -> Any:
     return await anyio.to_thread.run_sync(lambda: function(*args), limiter=slots.limiter)
 
 
-async def _event_stream(request: Request, slots: StreamSlots, release: Callable[[], None],
-                        path: Any, run_id: int, since: int, fields: list[str] | None
-                        ) -> AsyncIterator[str]:
+async def _event_stream(
+    request: Request,
+    slots: StreamSlots,
+    release: Callable[[], None],
+    path: Any,
+    run_id: int,
+    since: int,
+    fields: list[str] | None,
+) -> AsyncIterator[str]:
     closing: asyncio.Event = request.app.state.closing
     loop = asyncio.get_running_loop()
     ends = loop.time() + EVENTS_LIFETIME
@@ -209,22 +232,34 @@ def export_json(run_id: RunId, database: Database) -> JSONResponse:
     return JSONResponse(data, headers=headers)
 
 
-@router.get("/export.csv", responses={200: {
-    "description": "the rows as CSV", "content": {"text/csv": {"schema": {"type": "string"}}}}})
+@router.get(
+    "/export.csv",
+    responses={
+        200: {
+            "description": "the rows as CSV",
+            "content": {"text/csv": {"schema": {"type": "string"}}},
+        }
+    },
+)
 def export_csv(
-    run_id: RunId, database: Database,
+    run_id: RunId,
+    database: Database,
     table: Annotated[str, Query(pattern="^(metrics|evaluations)$")] = "metrics",
 ) -> StreamingResponse:
     """A run's metrics (or evaluations) as CSV; JSON columns stay JSON text in their cells."""
     runlog.get_run(database, run_id)
-    rows = (runlog.metrics(database, run_id) if table == "metrics"
-            else runlog.rows_of(database, "evaluations", run_id))
+    rows = (
+        runlog.metrics(database, run_id)
+        if table == "metrics"
+        else runlog.rows_of(database, "evaluations", run_id)
+    )
     columns = list(SCHEMA[table]["columns"])
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=columns)
     writer.writeheader()
     for row in rows:
-        writer.writerow({k: json.dumps(v) if isinstance(v, dict | list) else v
-                         for k, v in row.items()})
+        writer.writerow(
+            {k: json.dumps(v) if isinstance(v, dict | list) else v for k, v in row.items()}
+        )
     headers = {"Content-Disposition": f'attachment; filename="run-{run_id}-{table}.csv"'}
     return StreamingResponse(iter([buffer.getvalue()]), media_type="text/csv", headers=headers)

@@ -13,9 +13,20 @@ from sim.variables import SENSOR_NAMES
 MAX_STEPS = 100_000_000
 MAX_PARAM = 1e9
 """Largest magnitude of a numeric parameter."""
-UNIT_PARAMS = ("probability", "reliability", "rate", "epsilon", "discount", "agreement",
-               "min_plan_success", "plan_choice_floor", "min_reliability_gain")
+UNIT_PARAMS = (
+    "probability",
+    "reliability",
+    "rate",
+    "epsilon",
+    "discount",
+    "agreement",
+    "min_plan_success",
+    "plan_choice_floor",
+    "min_reliability_gain",
+)
 """Parameters whose name holds one of these are fractions: in [0, 1]."""
+
+
 def _no_bool_or_text(value: Any) -> Any:
     if isinstance(value, bool | str | bytes):
         raise PydanticCustomError("int_type", "Input should be a valid integer")
@@ -36,8 +47,9 @@ def check_param_range(name: str, value: Any, default: Any) -> None:
     if isinstance(value, bool) or not isinstance(value, int | float):
         return
     if not math.isfinite(value) or abs(value) > MAX_PARAM:
-        raise ValueError(f"{name} must be a finite number of at most {MAX_PARAM:g} in size, "
-                         f"not {value!r}")
+        raise ValueError(
+            f"{name} must be a finite number of at most {MAX_PARAM:g} in size, not {value!r}"
+        )
     if isinstance(default, bool) or not isinstance(default, int | float) or default < 0:
         return
     low = 1 if isinstance(default, int) and default > 0 else 0
@@ -56,22 +68,28 @@ class RunCreate(BaseModel):
     seed: Int = Field(0, ge=0, le=2**32 - 1, description="seed of the world and the agent")
     steps: Int = Field(150_000, gt=0, le=MAX_STEPS, description="the run's step budget")
     hidden: list[str] = Field(
-        default_factory=list, max_length=len(SENSOR_NAMES) * 2,
-        description=f"variables hidden from the agent, of {SENSOR_NAMES}"
+        default_factory=list,
+        max_length=len(SENSOR_NAMES) * 2,
+        description=f"variables hidden from the agent, of {SENSOR_NAMES}",
     )
-    reveal_at: Int | None = Field(None, gt=0, le=MAX_STEPS,
-                                  description="step at which hidden ones appear (≤ steps)")
+    reveal_at: Int | None = Field(
+        None, gt=0, le=MAX_STEPS, description="step at which hidden ones appear (≤ steps)"
+    )
     action_choice: Literal["random", "iac"] | None = Field(
-        None, description="exploration choice (default: params.action_choice, random)")
+        None, description="exploration choice (default: params.action_choice, random)"
+    )
     evaluate_every: Int | None = Field(
         10_000, gt=0, le=MAX_STEPS, description="steps between evaluations; null for none"
     )
     evaluation_episodes: Int = Field(100, gt=0, le=10_000, description="episodes per evaluation")
     episode_end: Literal["task", "moved"] = Field(
-        "task", description="evaluation episodes end on success or after 300 steps (task), or "
-        "also once the block was moved and came to rest (moved: the paper's one stroke)")
+        "task",
+        description="evaluation episodes end on success or after 300 steps (task), or "
+        "also once the block was moved and came to rest (moved: the paper's one stroke)",
+    )
     params: dict[str, Any] = Field(
-        default_factory=dict, max_length=200,
+        default_factory=dict,
+        max_length=200,
         description="QLAP parameters to change (qlap.params.Params fields), e.g. "
         '{"replay_history": true, "plan_choice": "state"}; numbers finite and within range '
         "(fractions in [0, 1], counts and sizes positive)",
@@ -91,8 +109,9 @@ class RunCreate(BaseModel):
     @model_validator(mode="after")
     def _reveal_within_steps(self) -> RunCreate:
         if self.reveal_at is not None and self.reveal_at > self.steps:
-            raise ValueError(f"reveal_at ({self.reveal_at}) must not be beyond steps "
-                             f"({self.steps})")
+            raise ValueError(
+                f"reveal_at ({self.reveal_at}) must not be beyond steps ({self.steps})"
+            )
         return self
 
     @field_validator("hidden")
@@ -167,9 +186,11 @@ class Evaluation(BaseModel):
     baseline_stderr: float | None = None
     episodes: int | None = None
     called_episodes: int | None = Field(
-        None, description="episodes in which qa(bang, 1) was called (null before session 8)")
+        None, description="episodes in which qa(bang, 1) was called (null before session 8)"
+    )
     paired_difference: float | None = Field(
-        None, description="mean over episodes of own minus babbling reward in the same episode")
+        None, description="mean over episodes of own minus babbling reward in the same episode"
+    )
     paired_stderr: float | None = Field(None, description="its standard error")
 
 

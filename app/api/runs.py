@@ -11,8 +11,8 @@ from app import db as runlog
 from app.api.deps import MAX_INT, RunId, error_responses, get_db, get_manager
 from app.api.models import Run, RunCreate, Variables
 from app.db import ACTIVE_STATUSES
-from app.manager import RunManager
-from app.runloop import RunConfig
+from app.runs.loop import RunConfig
+from app.runs.manager import RunManager
 from qlap.params import Params
 from sim.variables import SENSOR_NAMES
 
@@ -36,9 +36,14 @@ def run_model(row: dict[str, Any], manager: RunManager | None = None) -> Run:
 def run_config(body: RunCreate) -> RunConfig:
     """The run loop's config for a validated request."""
     return RunConfig(
-        seed=body.seed, steps=body.steps, hidden=tuple(body.hidden), reveal_at=body.reveal_at,
-        action_choice=body.action_choice, evaluate_every=body.evaluate_every,
-        evaluation_episodes=body.evaluation_episodes, episode_end=body.episode_end,
+        seed=body.seed,
+        steps=body.steps,
+        hidden=tuple(body.hidden),
+        reveal_at=body.reveal_at,
+        action_choice=body.action_choice,
+        evaluate_every=body.evaluate_every,
+        evaluation_episodes=body.evaluation_episodes,
+        episode_end=body.episode_end,
         params=Params().with_overrides(body.params),
     )
 
@@ -51,8 +56,11 @@ def create_run(body: RunCreate, manager: Manager, database: Database) -> Run:
 
 
 @router.get("/runs", response_model=list[Run])
-def list_runs(database: Database, manager: Manager,
-              study_id: Annotated[int | None, Query(ge=0, le=MAX_INT)] = None) -> list[Run]:
+def list_runs(
+    database: Database,
+    manager: Manager,
+    study_id: Annotated[int | None, Query(ge=0, le=MAX_INT)] = None,
+) -> list[Run]:
     """Every run, newest first (optionally those of one study)."""
     return [run_model(row, manager) for row in runlog.list_runs(database, study_id)]
 
@@ -63,8 +71,11 @@ def get_run(run_id: RunId, database: Database, manager: Manager) -> Run:
     return run_model(runlog.get_run(database, run_id), manager)
 
 
-@router.post("/runs/{run_id}/stop", response_model=Run,
-             responses={202: {"model": Run, "description": "still stopping (evaluating)"}})
+@router.post(
+    "/runs/{run_id}/stop",
+    response_model=Run,
+    responses={202: {"model": Run, "description": "still stopping (evaluating)"}},
+)
 def stop_run(run_id: RunId, manager: Manager, database: Database, response: Response) -> Run:
     """Stop a run (final checkpoint, flushed log); 409 when it is not running.
 

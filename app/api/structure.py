@@ -72,12 +72,11 @@ def pairs(
     checkpoint for ``consequent`` (or from ``antecedent``), most probable first, each with its
     counts and the rules that keep it out (``qlap pairs``; 409 before the first checkpoint,
     422 for an event the agent does not know)."""
-    from app.pairs import report
+    from app.diagnostics.pairs import report
 
     runlog.get_run(database, run_id)
     path, agent = _latest_agent(settings.checkpoint_root / f"run-{run_id}", run_id)
-    return Pairs(checkpoint=str(path),
-                 **report(agent, consequent, antecedent, top, min_successes))
+    return Pairs(checkpoint=str(path), **report(agent, consequent, antecedent, top, min_successes))
 
 
 @router.get("/ladder", response_model=Ladder)
@@ -85,7 +84,7 @@ def ladder(run_id: RunId, database: Database, settings: AppSettings) -> Ladder:
     """The chain to qa(bang, 1) link by link (``qlap ladder``): for each link, the world's
     truth on the raw readings of the agent's history, and the agent's most reliable DBN, its
     plan and the action on its effect; from the run's latest checkpoint (409 before one)."""
-    from app.ladder import ladder as chain
+    from app.diagnostics.ladder import ladder as chain
 
     runlog.get_run(database, run_id)
     path, agent = _latest_agent(settings.checkpoint_root / f"run-{run_id}", run_id)
@@ -104,9 +103,11 @@ def _latest_agent(folder: Path, run_id: int):
 
     latest = latest_checkpoint(folder) if folder.is_dir() else None
     if latest is None:
-        raise HTTPException(status.HTTP_409_CONFLICT,
-                            f"run {run_id} has no checkpoint yet: one is written every "
-                            "checkpoint_every steps and when the run stops")
+        raise HTTPException(
+            status.HTTP_409_CONFLICT,
+            f"run {run_id} has no checkpoint yet: one is written every "
+            "checkpoint_every steps and when the run stops",
+        )
     with _loading:
         try:
             key = (str(latest), latest.with_suffix(".npz").stat().st_mtime_ns)
@@ -115,7 +116,8 @@ def _latest_agent(folder: Path, run_id: int):
                 _loaded.update(key=key, agent=Agent.load(latest))
         except (CheckpointError, OSError, ValueError, KeyError) as error:
             LOG.warning("cannot read the checkpoint %s: %s", latest, error)
-            raise HTTPException(status.HTTP_409_CONFLICT,
-                                f"cannot read run {run_id}'s checkpoint {latest.name}: "
-                                f"{type(error).__name__}") from None
+            raise HTTPException(
+                status.HTTP_409_CONFLICT,
+                f"cannot read run {run_id}'s checkpoint {latest.name}: {type(error).__name__}",
+            ) from None
         return latest, _loaded["agent"]

@@ -24,12 +24,12 @@ from fastapi import Path as FastPath
 from fastapi.responses import PlainTextResponse
 from pydantic import BaseModel, ConfigDict, Field
 
-from app import experiment, report, study
 from app.api.deps import error_responses, get_manager, get_settings
 from app.api.models import MAX_STEPS, Int
-from app.manager import RunLimitReached, RunManager
-from app.processes import pid_alive
+from app.runs.manager import RunLimitReached, RunManager
+from app.runs.processes import pid_alive
 from app.settings import Settings
+from app.studies import experiment, report, study
 
 router = APIRouter(prefix="/api", tags=["studies"], responses=error_responses())
 SettingsDep = Annotated[Settings, Depends(get_settings)]
@@ -48,20 +48,27 @@ class StudyCreate(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    name: str | None = Field(None, min_length=1, max_length=200,
-                             description="unique; default from the size and seed")
+    name: str | None = Field(
+        None, min_length=1, max_length=200, description="unique; default from the size and seed"
+    )
     agents: Int = Field(20, ge=1, le=MAX_AGENTS, description="agents per condition")
     steps: Int = Field(150_000, ge=1, le=MAX_STEPS, description="steps per phase")
     conditions: list[Literal["transfer", "non-transfer"]] = Field(
-        default_factory=lambda: list(experiment.CONDITIONS), min_length=1, max_length=2)
+        default_factory=lambda: list(experiment.CONDITIONS), min_length=1, max_length=2
+    )
     evaluate_every: Int = Field(10_000, ge=1, le=MAX_STEPS)
     episodes: Int = Field(100, ge=1, le=10_000)
     episode_end: Literal["task", "moved"] = Field(
-        "task", description="when an evaluation episode ends (moved: the paper's one stroke)")
+        "task", description="when an evaluation episode ends (moved: the paper's one stroke)"
+    )
     seed: Int = Field(0, ge=0, le=2**32 - 1)
     checkpoint_every: Int = Field(10_000, ge=1, le=MAX_STEPS)
-    workers: Int = Field(os.cpu_count() or 1, ge=1, le=MAX_WORKERS,
-                               description="agents run at once (counted in QLAP_MAX_RUNS)")
+    workers: Int = Field(
+        os.cpu_count() or 1,
+        ge=1,
+        le=MAX_WORKERS,
+        description="agents run at once (counted in QLAP_MAX_RUNS)",
+    )
 
 
 class Study(BaseModel):
@@ -92,8 +99,7 @@ StudyKey = Annotated[str, FastPath(max_length=200, description="the study's id o
 
 
 def _model(settings: Settings, record: study.StudyRecord) -> Study:
-    alive = record.status == "running" and record.pid is not None and \
-        pid_alive(record.pid)
+    alive = record.status == "running" and record.pid is not None and pid_alive(record.pid)
     fields = record.to_dict()
     if record.status == "running" and not alive:
         fields["status"] = "interrupted"  # its process died without saying so (kill -9)
@@ -105,9 +111,11 @@ def _progress(settings: Settings, study_id: int) -> dict[str, dict[str, int]]:
         rows = db.query(
             "select condition, count(*) as runs, sum(status = 'finished') as finished, "
             "coalesce(sum(step), 0) as steps from runs where study_id = ? group by condition",
-            [study_id])
-        return {r["condition"]: {k: int(r[k] or 0) for k in ("runs", "finished", "steps")}
-                for r in rows}
+            [study_id],
+        )
+        return {
+            r["condition"]: {k: int(r[k] or 0) for k in ("runs", "finished", "steps")} for r in rows
+        }
 
 
 @router.post("/studies", status_code=status.HTTP_201_CREATED, response_model=Study)
@@ -119,17 +127,24 @@ def create_study(body: StudyCreate, settings: SettingsDep, manager: Manager) -> 
         raise RunLimitReached(settings.max_runs, manager.budget_used(), body.workers, True)
     try:
         config = experiment.StudyConfig(
-            agents=body.agents, steps=body.steps, conditions=tuple(body.conditions),
-            evaluate_every=body.evaluate_every, episodes=body.episodes, seed=body.seed,
-            checkpoint_every=body.checkpoint_every, episode_end=body.episode_end)
+            agents=body.agents,
+            steps=body.steps,
+            conditions=tuple(body.conditions),
+            evaluate_every=body.evaluate_every,
+            episodes=body.episodes,
+            seed=body.seed,
+            checkpoint_every=body.checkpoint_every,
+            episode_end=body.episode_end,
+        )
     except experiment.StudyError as error:
         raise HTTPException(422, str(error)) from None
     try:
         record = experiment.open_study(settings.db_path, config, body.name)
     except experiment.StudyError as error:
         raise HTTPException(status.HTTP_409_CONFLICT, str(error)) from None
-    manager.start_study(record.id, body.workers,
-                        lambda: start_process(settings, record.id, body.workers))
+    manager.start_study(
+        record.id, body.workers, lambda: start_process(settings, record.id, body.workers)
+    )
     return _model(settings, record)
 
 
@@ -137,14 +152,32 @@ def start_process(settings: Settings, study_id: int, workers: int) -> subprocess
     """Start ``qlap experiment --resume ID`` detached, its output in ``studies/study-ID.log``."""
     folder = Path(settings.data_dir) / "studies"
     folder.mkdir(parents=True, exist_ok=True)
-    command = [sys.executable, "-m", "app.cli", "experiment", "--resume", str(study_id),
-               "--workers", str(workers), "--no-progress"]
-    environment = {**os.environ, "QLAP_DB": str(settings.db_path),
-                   "QLAP_DATA": str(settings.data_dir), "QLAP_LOG_EVERY": str(settings.log_every)}
+    command = [
+        sys.executable,
+        "-m",
+        "app.cli",
+        "experiment",
+        "--resume",
+        str(study_id),
+        "--workers",
+        str(workers),
+        "--no-progress",
+    ]
+    environment = {
+        **os.environ,
+        "QLAP_DB": str(settings.db_path),
+        "QLAP_DATA": str(settings.data_dir),
+        "QLAP_LOG_EVERY": str(settings.log_every),
+    }
     with (folder / f"study-{study_id}.log").open("ab") as output:
-        return subprocess.Popen(command, stdout=output, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, env=environment,
-                                start_new_session=True)
+        return subprocess.Popen(
+            command,
+            stdout=output,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=environment,
+            start_new_session=True,
+        )
 
 
 @router.get("/studies", response_model=list[Study])
@@ -166,9 +199,15 @@ def get_summary(key: StudyKey, settings: SettingsDep) -> dict:
     return report.study_summary(record, study.study_data(settings.db_path, record))
 
 
-@router.get("/studies/{key}/agents.csv", responses={200: {
-    "description": "one row per agent and evaluation",
-    "content": {"text/csv": {"schema": {"type": "string"}}}}})
+@router.get(
+    "/studies/{key}/agents.csv",
+    responses={
+        200: {
+            "description": "one row per agent and evaluation",
+            "content": {"text/csv": {"schema": {"type": "string"}}},
+        }
+    },
+)
 def get_csv(key: StudyKey, settings: SettingsDep) -> PlainTextResponse:
     """The per-agent CSV of the report."""
     record = _study(settings, key)
@@ -189,14 +228,17 @@ def stop_study(key: StudyKey, settings: SettingsDep) -> Study:
 
 @router.post("/studies/{key}/resume", response_model=Study)
 def resume_study(
-    key: StudyKey, settings: SettingsDep, manager: Manager,
+    key: StudyKey,
+    settings: SettingsDep,
+    manager: Manager,
     workers: Annotated[int, Query(ge=1, le=MAX_WORKERS)] = os.cpu_count() or 1,
 ) -> Study:
     """Start an unfinished study's process again; 409 when it is running or finished, 429 when
     its workers do not fit the process budget."""
     record = _study(settings, key)
     if record.status == "finished" or _model(settings, record).alive:
-        raise HTTPException(status.HTTP_409_CONFLICT,
-                            f"study {record.id} is {record.status}; nothing to resume")
+        raise HTTPException(
+            status.HTTP_409_CONFLICT, f"study {record.id} is {record.status}; nothing to resume"
+        )
     manager.start_study(record.id, workers, lambda: start_process(settings, record.id, workers))
     return _model(settings, record)

@@ -1,7 +1,13 @@
-"""Benchmark a part of the project: qlap bench TARGET (targets: see below).
+"""Benchmark a part of the project: qlap bench TARGET [options] (qlap bench TARGET --help).
 
-Runs in this one process and prints the rate; --json prints one JSON object.
-Example:  qlap bench world --steps 20000
+Targets:
+  world        world steps per second with random motors (--steps, --seed, --json)
+  loop         the whole loop, world + agent: steps/s, memory, where the time goes
+  model        QLAP's model layer alone on a recorded babbling trace
+  trace        record that babbling trace
+  dashboard    what logging and the 3D view cost a run; latency of the metrics endpoint
+  fingerprint  one line of behaviour (DBNs, plans, motor-command hash) for refactor checks
+Example:  qlap bench loop --steps 150000 --seed 0
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ from app.cli import CommandError
 
 def _bench_world(steps: int | None, seed: int) -> dict[str, Any]:
     """World steps per second with random motors (issue 2, "Speed")."""
-    from sim.benchmark import measure_world
+    from app.bench.world import measure_world
 
     return measure_world(steps=steps or 20_000, seed=seed).as_dict()
 
@@ -37,19 +43,48 @@ TARGETS: dict[str, tuple[Callable[[int | None, int], dict[str, Any]], Callable[[
 """Target name -> (measure(steps, seed) -> result dict, describe(result) -> one line)."""
 
 
+SCRIPTS = {
+    "loop": "app.bench.loop",
+    "model": "app.bench.model",
+    "trace": "app.bench.record_trace",
+    "dashboard": "app.bench.dashboard",
+    "fingerprint": "app.bench.fingerprint",
+}
+"""Targets with options of their own: the module whose ``main(argv)`` runs them."""
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("target", help=f"what to benchmark: {', '.join(TARGETS)}")
+    parser.add_argument("target", help=f"what to benchmark: {', '.join([*TARGETS, *SCRIPTS])}")
+    parser.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+
+
+def _target_parser(target: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=f"qlap bench {target}", exit_on_error=False)
     parser.add_argument("--steps", type=int, default=None, help="steps to time (target's default)")
     parser.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    return parser
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.target in SCRIPTS:
+        import importlib
+
+        return importlib.import_module(SCRIPTS[args.target]).main(args.rest)
     if args.target not in TARGETS:
-        raise CommandError(f"unknown target {args.target!r}; valid: {', '.join(TARGETS)}")
+        valid = ", ".join([*TARGETS, *SCRIPTS])
+        raise CommandError(f"unknown target {args.target!r}; valid: {valid}")
+    try:
+        options, unknown = _target_parser(args.target).parse_known_args(args.rest)
+    except argparse.ArgumentError as error:
+        raise CommandError(str(error)) from None
+    if unknown:
+        raise CommandError(f"unknown arguments for {args.target}: {' '.join(unknown)}")
+    target = args.target
+    args = options
     if args.steps is not None and args.steps < 1:
         raise CommandError(f"--steps must be at least 1, got {args.steps}")
-    measure, describe = TARGETS[args.target]
+    measure, describe = TARGETS[target]
     result = measure(args.steps, args.seed)
-    print(json.dumps({"target": args.target, **result}) if args.json else describe(result))
+    print(json.dumps({"target": target, **result}) if args.json else describe(result))
     return 0

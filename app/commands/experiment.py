@@ -28,30 +28,58 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The command's options (defaults are the paper's)."""
     parser.add_argument("--agents", type=int, default=20, help="agents per condition (20)")
     parser.add_argument("--steps", type=int, default=150_000, help="steps per phase (150000)")
-    parser.add_argument("--conditions", default="transfer,non-transfer",
-                        help="comma-separated, from transfer,non-transfer")
-    parser.add_argument("--evaluate-every", type=int, default=10_000,
-                        help="steps between evaluations (10000)")
+    parser.add_argument(
+        "--conditions",
+        default="transfer,non-transfer",
+        help="comma-separated, from transfer,non-transfer",
+    )
+    parser.add_argument(
+        "--evaluate-every", type=int, default=10_000, help="steps between evaluations (10000)"
+    )
     parser.add_argument("--episodes", type=int, default=100, help="episodes per evaluation (100)")
     add_episode_end_argument(parser)
     parser.add_argument("--seed", type=int, default=0, help="the study's seed (0)")
     add_set_argument(parser)
-    parser.add_argument("--checkpoint-every", type=int, default=10_000,
-                        help="steps between agent checkpoints (10000)")
-    parser.add_argument("--keep-checkpoints", type=int, default=1,
-                        help="agent checkpoints kept per run (1: the newest, all a resume "
-                             "needs; 0: all, about 60 MB each late in a run)")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                        help="agents run at once (the number of cores)")
-    parser.add_argument("--backend", choices=("process", "ray"), default="process",
-                        help="local worker processes (default) or a Ray cluster")
-    parser.add_argument("--ray-address", default=None,
-                        help="Ray cluster to join (default: start a local Ray)")
-    parser.add_argument("--name", default=None,
-                        help="the study's name (default from its size and seed); "
-                             "an existing study of this name with the same config is resumed")
-    parser.add_argument("--resume", default=None, metavar="STUDY",
-                        help="resume the study with this id or name, with its own config")
+    parser.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=10_000,
+        help="steps between agent checkpoints (10000)",
+    )
+    parser.add_argument(
+        "--keep-checkpoints",
+        type=int,
+        default=1,
+        help="agent checkpoints kept per run (1: the newest, all a resume "
+        "needs; 0: all, about 60 MB each late in a run)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="agents run at once (the number of cores)",
+    )
+    parser.add_argument(
+        "--backend",
+        choices=("process", "ray"),
+        default="process",
+        help="local worker processes (default) or a Ray cluster",
+    )
+    parser.add_argument(
+        "--ray-address", default=None, help="Ray cluster to join (default: start a local Ray)"
+    )
+    parser.add_argument(
+        "--name",
+        default=None,
+        help="the study's name (default from its size and seed); "
+        "an existing study of this name with the same config is resumed",
+    )
+    parser.add_argument(
+        "--resume",
+        default=None,
+        metavar="STUDY",
+        help="resume the study with this id or name, with its own config",
+    )
     parser.add_argument("--db", default=None, help="the SQLite log (default $QLAP_DB)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.add_argument("--json", action="store_true", help="print the outcome as JSON")
@@ -59,7 +87,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Open (or find) the study, run it with progress bars, print where its report comes from."""
-    from app import experiment
+    from app.studies import experiment
+
     settings = load_settings(args.db)
     if args.workers < 1:
         raise CommandError("--workers must be at least 1")
@@ -72,9 +101,14 @@ def run(args: argparse.Namespace) -> int:
     started = time.time()
     try:
         outcomes = experiment.run_study(
-            record, settings, args.workers, args.backend,
-            on_poll=bars.update if bars else (lambda: None), ray_address=args.ray_address,
-            keep_checkpoints=args.keep_checkpoints)
+            record,
+            settings,
+            args.workers,
+            args.backend,
+            on_poll=bars.update if bars else (lambda: None),
+            ray_address=args.ray_address,
+            keep_checkpoints=args.keep_checkpoints,
+        )
     except experiment.StudyError as error:
         raise CommandError(str(error)) from None
     finally:
@@ -85,17 +119,22 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _open(args: argparse.Namespace, settings):
-    from app import experiment, study
+    from app.studies import experiment, study
 
     try:
         if args.resume is not None:
             return study.find_study(settings.db_path, args.resume)
         config = experiment.StudyConfig(
-            agents=args.agents, steps=args.steps,
+            agents=args.agents,
+            steps=args.steps,
             conditions=tuple(c.strip() for c in args.conditions.split(",") if c.strip()),
-            evaluate_every=args.evaluate_every, episodes=args.episodes, seed=args.seed,
-            checkpoint_every=args.checkpoint_every, params=parse_overrides(args.overrides),
-            episode_end=args.episode_end)
+            evaluate_every=args.evaluate_every,
+            episodes=args.episodes,
+            seed=args.seed,
+            checkpoint_every=args.checkpoint_every,
+            params=parse_overrides(args.overrides),
+            episode_end=args.episode_end,
+        )
         return experiment.open_study(settings.db_path, config, args.name)
     except (experiment.StudyError, study.StudyNotFound) as error:
         raise CommandError(str(error)) from None
@@ -107,15 +146,24 @@ def _interrupt(signum, frame) -> None:
 
 def _print(args, record, outcomes: list[dict], seconds: float) -> None:
     if args.json:
-        print(json.dumps({"study_id": record.id, "name": record.name, "seconds": seconds,
-                          "runs": outcomes}, indent=2))
+        print(
+            json.dumps(
+                {"study_id": record.id, "name": record.name, "seconds": seconds, "runs": outcomes},
+                indent=2,
+            )
+        )
         return
     counts = {s: sum(o["status"] == s for o in outcomes) for s in ("finished", "failed")}
-    failed = f", {counts['failed']} failed (their errors: GET /api/runs?study_id={record.id})" \
-        if counts["failed"] else ""
+    failed = (
+        f", {counts['failed']} failed (their errors: GET /api/runs?study_id={record.id})"
+        if counts["failed"]
+        else ""
+    )
     where = f" --db {args.db}" if args.db else ""
-    print(f"study {record.id} ({record.name}): {counts['finished']}/{len(outcomes)} agents "
-          f"finished{failed} in {seconds:.0f} s; report: qlap report {record.id}{where}")
+    print(
+        f"study {record.id} ({record.name}): {counts['finished']}/{len(outcomes)} agents "
+        f"finished{failed} in {seconds:.0f} s; report: qlap report {record.id}{where}"
+    )
 
 
 class ProgressBars:
@@ -127,9 +175,15 @@ class ProgressBars:
         self.db_path, self.study_id = db_path, study_id
         interactive = sys.stderr.isatty()
         self.bars = {
-            c: tqdm(total=config.agents * config.steps * (2 if c == "transfer" else 1),
-                    desc=f"{c:>12}", unit="step", unit_scale=True, position=i, leave=True,
-                    mininterval=1 if interactive else 60)
+            c: tqdm(
+                total=config.agents * config.steps * (2 if c == "transfer" else 1),
+                desc=f"{c:>12}",
+                unit="step",
+                unit_scale=True,
+                position=i,
+                leave=True,
+                mininterval=1 if interactive else 60,
+            )
             for i, c in enumerate(config.conditions)
         }
 
@@ -139,8 +193,11 @@ class ProgressBars:
 
         conn = db.connect(self.db_path, readonly=True)
         try:
-            rows = conn.query("select condition, sum(step) as steps from runs "
-                              "where study_id = ? group by condition", [self.study_id])
+            rows = conn.query(
+                "select condition, sum(step) as steps from runs "
+                "where study_id = ? group by condition",
+                [self.study_id],
+            )
             for row in rows:
                 bar = self.bars.get(row["condition"])
                 if bar is not None:

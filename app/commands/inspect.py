@@ -1,6 +1,6 @@
 """Run the world with motor babbling and print what QLAP's model learned.
 
-Drives ``sim.World`` (or replays a trace recorded by ``scripts/record_trace.py``) with the
+Drives ``sim.World`` (or replays a trace recorded by ``app/bench/record_trace.py``) with the
 motor babble of QLAP.md §8 for N steps, feeding a ``qlap.model.Model`` and running its
 learning step every learning period (QLAP.md §3–5).  Prints the landmarks of every variable
 and every DBN with its context, best reliability and trial count; ``--json`` for
@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--trace",
         type=Path,
         default=None,
-        help="replay a trace .npz from scripts/record_trace.py instead of the world",
+        help="replay a trace .npz from app/bench/record_trace.py instead of the world",
     )
     add_set_argument(parser)
     parser.add_argument("--json", action="store_true", help="print JSON")
@@ -134,11 +134,13 @@ def load_trace(path: Path):
     from qlap.protocol import VariableSpec
 
     with np.load(path) as data:
-        replaceable = (data["replaceable"] if "replaceable" in data
-                       else np.zeros(len(data["names"]), dtype=bool))
+        replaceable = (
+            data["replaceable"]
+            if "replaceable" in data
+            else np.zeros(len(data["names"]), dtype=bool)
+        )
         variables = [
-            VariableSpec(str(n), str(k), float(lo), float(hi), tuple(json.loads(str(c))),
-                         bool(r))
+            VariableSpec(str(n), str(k), float(lo), float(hi), tuple(json.loads(str(c))), bool(r))
             for n, k, lo, hi, c, r in zip(
                 data["names"],
                 data["kinds"],

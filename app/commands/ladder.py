@@ -26,15 +26,26 @@ from app.cli import CommandError, add_set_argument, load_agent_checkpoint, parse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("checkpoints", type=Path, nargs="*",
-                        help="agent checkpoints, or folders of them (the latest each)")
-    parser.add_argument("--seeds", default=None,
-                        help="comma-separated seeds: run a fresh agent for each instead")
-    parser.add_argument("--steps", type=int, default=150_000,
-                        help="steps of each fresh agent (150000)")
+    parser.add_argument(
+        "checkpoints",
+        type=Path,
+        nargs="*",
+        help="agent checkpoints, or folders of them (the latest each)",
+    )
+    parser.add_argument(
+        "--seeds", default=None, help="comma-separated seeds: run a fresh agent for each instead"
+    )
+    parser.add_argument(
+        "--steps", type=int, default=150_000, help="steps of each fresh agent (150000)"
+    )
     add_set_argument(parser)
-    parser.add_argument("--probe", type=int, default=0, metavar="EPISODES",
-                        help="also run qa(bang, 1) for this many episodes against babbling (0)")
+    parser.add_argument(
+        "--probe",
+        type=int,
+        default=0,
+        metavar="EPISODES",
+        help="also run qa(bang, 1) for this many episodes against babbling (0)",
+    )
     parser.add_argument("--workers", type=int, default=2, help="fresh agents run at once (2)")
     parser.add_argument("--json", action="store_true", help="print JSON")
 
@@ -53,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
             seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
         except ValueError:
             raise CommandError(
-                f"--seeds takes comma-separated integers, not {args.seeds!r}") from None
+                f"--seeds takes comma-separated integers, not {args.seeds!r}"
+            ) from None
         params = parse_overrides(args.overrides)
         jobs = [(seed, args.steps, params, args.probe) for seed in seeds]
         if args.workers == 1 or len(jobs) == 1:
@@ -69,8 +81,11 @@ def run(args: argparse.Namespace) -> int:
             agent, found = load_agent_checkpoint(path)
             results.append({"source": str(found), **_of(agent, args.probe, agent.t)})
     if args.json:
-        print(json.dumps({"agents": results, "summary": summary(results)}, indent=2,
-                         ensure_ascii=False))
+        print(
+            json.dumps(
+                {"agents": results, "summary": summary(results)}, indent=2, ensure_ascii=False
+            )
+        )
         return 0
     for result in results:
         print_ladder(result)
@@ -81,17 +96,18 @@ def run(args: argparse.Namespace) -> int:
 
 def _fresh(seed: int, steps: int, params, probe: int) -> dict:
     """Run a fresh agent (the world and agent of ``qlap run --seed``) and ladder it."""
-    from app.runloop import RunConfig, RunLoop
+    from app.runs.loop import RunConfig, RunLoop
 
-    loop = RunLoop(RunConfig(seed=seed, steps=steps, params=params, evaluate_every=0,
-                             checkpoint_every=0))
+    loop = RunLoop(
+        RunConfig(seed=seed, steps=steps, params=params, evaluate_every=0, checkpoint_every=0)
+    )
     for _ in range(steps):
         loop.step()
     return {"source": f"seed {seed}, {steps} steps", **_of(loop.agent, probe, seed)}
 
 
 def _of(agent, probe: int, seed: int) -> dict:
-    from app.ladder import ladder, probe_bang
+    from app.diagnostics.ladder import ladder, probe_bang
     from sim.world import World
 
     found = None
@@ -107,11 +123,20 @@ def summary(results: list[dict]) -> list[dict]:
         return []
     rows = []
     for i, link in enumerate(results[0]["links"]):
-        rows.append({"name": link["name"],
-                     "holds": sum(r["links"][i]["holds"] for r in results),
-                     "agents": len(results)})
-    rows.append({"name": "qa(bang, 1) exists", "holds": sum(r["task"]["exists"] for r in results),
-                 "agents": len(results)})
+        rows.append(
+            {
+                "name": link["name"],
+                "holds": sum(r["links"][i]["holds"] for r in results),
+                "agents": len(results),
+            }
+        )
+    rows.append(
+        {
+            "name": "qa(bang, 1) exists",
+            "holds": sum(r["task"]["exists"] for r in results),
+            "agents": len(results),
+        }
+    )
     return rows
 
 
@@ -121,10 +146,13 @@ def _world_text(world: dict | None) -> str:
     if "true_levels" in world:
         levels = world["true_levels"].items()
         return "world: true levels " + ", ".join(
-            f"{k} {', '.join(str(v) for v in values)}" for k, values in levels)
+            f"{k} {', '.join(str(v) for v in values)}" for k, values in levels
+        )
     p = "-" if world["probability"] is None else f"{world['probability']:.2f}"
-    return (f"world: {world['followed']} of {world['causes']} ({p}): {world['cause']} ⇒ "
-            f"{world['effect']}")
+    return (
+        f"world: {world['followed']} of {world['causes']} ({p}): {world['cause']} ⇒ "
+        f"{world['effect']}"
+    )
 
 
 def _agent_text(link: dict) -> str:
@@ -136,34 +164,51 @@ def _agent_text(link: dict) -> str:
         for name, row in found.items():
             levels = ", ".join(
                 f"{level['true']}: {'-' if level['nearest'] is None else level['nearest']}"
-                f"{' ✓' if level['found'] else ''}" for level in row["levels"])
+                f"{' ✓' if level['found'] else ''}"
+                for level in row["levels"]
+            )
             parts.append(f"{name} [{levels}] of {len(row['landmarks'])} landmarks")
         text = "agent: nearest landmark to each true level: " + "; ".join(parts)
         for value, skill in link.get("skills", {}).items():
             dbn, action = skill["dbn"], skill["action"]
-            text += (f"\n           into {value}: "
-                     + (f"{dbn['text']} brel {dbn['brel']:.2f}" if dbn else "no DBN") + "; "
-                     + (f"action {action['status']}, rate {action['rate']:.2f}" if action
-                        else "no action"))
+            text += (
+                f"\n           into {value}: "
+                + (f"{dbn['text']} brel {dbn['brel']:.2f}" if dbn else "no DBN")
+                + "; "
+                + (
+                    f"action {action['status']}, rate {action['rate']:.2f}"
+                    if action
+                    else "no action"
+                )
+            )
         return text
     plan = found["plan"]
-    plan_text = "no plan" if plan is None else (
-        f"a plan, {plan['successes']} of {plan['attempts']} succeeded")
-    return (f"agent: {found['text']} brel {found['brel']:.2f} over {found['trials']} trials, "
-            f"made at {found['created_at']}, {plan_text}")
+    plan_text = (
+        "no plan"
+        if plan is None
+        else (f"a plan, {plan['successes']} of {plan['attempts']} succeeded")
+    )
+    return (
+        f"agent: {found['text']} brel {found['brel']:.2f} over {found['trials']} trials, "
+        f"made at {found['created_at']}, {plan_text}"
+    )
 
 
 def print_ladder(result: dict) -> None:
-    print(f"ladder of {result['source']} (step {result['step']}: {result['dbns']} DBNs, "
-          f"{result['plans']} plans, {result['landmarks']} landmarks; the world's side over the "
-          f"last {result['history_steps']} steps)")
+    print(
+        f"ladder of {result['source']} (step {result['step']}: {result['dbns']} DBNs, "
+        f"{result['plans']} plans, {result['landmarks']} landmarks; the world's side over the "
+        f"last {result['history_steps']} steps)"
+    )
     seen = result.get("experience")
     if seen:
-        print(f"  the block moved on the table on {seen['block_moved_per_10k_babbled']} of "
-              f"10 000 babbled steps ({seen['babbled_steps']} held), "
-              f"{seen['block_moved_per_10k_own']} of 10 000 of its own ({seen['own_steps']}); "
-              f"the hand at a reach limit on {seen['hand_at_reach_limit_babbled']} and "
-              f"{seen['hand_at_reach_limit_own']} of them")
+        print(
+            f"  the block moved on the table on {seen['block_moved_per_10k_babbled']} of "
+            f"10 000 babbled steps ({seen['babbled_steps']} held), "
+            f"{seen['block_moved_per_10k_own']} of 10 000 of its own ({seen['own_steps']}); "
+            f"the hand at a reach limit on {seen['hand_at_reach_limit_babbled']} and "
+            f"{seen['hand_at_reach_limit_own']} of them"
+        )
     for link in result["links"]:
         mark = "holds" if link["holds"] else "BROKEN"
         print(f"  [{mark:6}] {link['name']}")
@@ -171,21 +216,27 @@ def print_ladder(result: dict) -> None:
         print(f"           {_agent_text(link)}")
         action = link.get("action")
         if action:
-            print(f"           action {action['name']}: {action['status']}, rate "
-                  f"{action['rate']:.2f} over {action['attempts']} attempts, "
-                  f"{action['plans']} plans")
+            print(
+                f"           action {action['name']}: {action['status']}, rate "
+                f"{action['rate']:.2f} over {action['attempts']} attempts, "
+                f"{action['plans']} plans"
+            )
     task = result["task"]
     if not task["exists"]:
         print("  qa(bang, 1): none")
     else:
-        print(f"  qa(bang, 1): {task['status']}, rate {task['rate']:.2f}; plans: "
-              + ("; ".join(task["plans"]) or "none"))
+        print(
+            f"  qa(bang, 1): {task['status']}, rate {task['rate']:.2f}; plans: "
+            + ("; ".join(task["plans"]) or "none")
+        )
     probe = task.get("probe")
     if probe:
-        print(f"  probe: reached {probe['reached']} of {probe['episodes']} (babbling "
-              f"{probe['baseline_reached']}), reward {probe['reward']:+.2f} against "
-              f"{probe['baseline_reward']:+.2f}, paired difference "
-              f"{probe['paired_difference']:+.2f}")
+        print(
+            f"  probe: reached {probe['reached']} of {probe['episodes']} (babbling "
+            f"{probe['baseline_reached']}), reward {probe['reward']:+.2f} against "
+            f"{probe['baseline_reward']:+.2f}, paired difference "
+            f"{probe['paired_difference']:+.2f}"
+        )
     print()
 
 

@@ -25,19 +25,27 @@ from app.cli import CommandError, load_agent_checkpoint
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("checkpoint", type=Path, help="an agent checkpoint, or a folder of them")
-    parser.add_argument("--consequent", default=None,
-                        help="the pairs' E2, e.g. bang→1 or qa(bang, 1) (at least one of "
-                             "--consequent and --antecedent)")
+    parser.add_argument(
+        "--consequent",
+        default=None,
+        help="the pairs' E2, e.g. bang→1 or qa(bang, 1) (at least one of "
+        "--consequent and --antecedent)",
+    )
     parser.add_argument("--antecedent", default=None, help="the pairs' E1, e.g. e_r'→−")
-    parser.add_argument("--top", type=int, default=25,
-                        help="pairs listed, most probable first (25)")
-    parser.add_argument("--min-successes", type=int, default=1,
-                        help="leave out pairs with fewer n(E1 ∧ soon E2) (1)")
+    parser.add_argument(
+        "--top", type=int, default=25, help="pairs listed, most probable first (25)"
+    )
+    parser.add_argument(
+        "--min-successes",
+        type=int,
+        default=1,
+        help="leave out pairs with fewer n(E1 ∧ soon E2) (1)",
+    )
     parser.add_argument("--json", action="store_true", help="print JSON")
 
 
 def run(args: argparse.Namespace) -> int:
-    from app.pairs import UnknownEventError, report
+    from app.diagnostics.pairs import UnknownEventError, report
 
     if not args.consequent and not args.antecedent:
         raise CommandError("give --consequent or --antecedent (or both)")
@@ -54,18 +62,24 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps({"checkpoint": str(path), **data}, indent=2, ensure_ascii=False))
         return 0
     rules, rows = data["rules"], data["pairs"]
-    print(f"pairs of the agent at step {agent.t} ({path}): {data['pairs_found']} found"
-          + (f", the {args.top} most probable" if data["pairs_found"] > args.top else ""))
-    print(f"a pair becomes a DBN with n(E1) ≥ {rules['min_antecedent_count']}, n(E1 ∧ soon E2) ≥ "
-          f"{rules['min_pair_successes']}, P(soon E2 | E1) ≥ {rules['min_pair_lift']} · "
-          f"P(soon E2) and {rules['min_pair_gain']} above it, E1 a motor event or reliably "
-          f"predicted (brel > {rules['deterministic_reliability']}), qa(E2) not closed; "
-          f"'soon' is {rules['soon_window']} steps")
+    print(
+        f"pairs of the agent at step {agent.t} ({path}): {data['pairs_found']} found"
+        + (f", the {args.top} most probable" if data["pairs_found"] > args.top else "")
+    )
+    print(
+        f"a pair becomes a DBN with n(E1) ≥ {rules['min_antecedent_count']}, n(E1 ∧ soon E2) ≥ "
+        f"{rules['min_pair_successes']}, P(soon E2 | E1) ≥ {rules['min_pair_lift']} · "
+        f"P(soon E2) and {rules['min_pair_gain']} above it, E1 a motor event or reliably "
+        f"predicted (brel > {rules['deterministic_reliability']}), qa(E2) not closed; "
+        f"'soon' is {rules['soon_window']} steps"
+    )
     for row in rows:
         side = f" ({row['side']})" if row["side"] else ""
         lift = f"{row['lift']:.1f}x" if row["lift"] is not None else "-"
-        print(f"  {row['antecedent']} ⇒ {row['consequent']}{side}  n(E1) {row['n_antecedent']}"
-              f"  n(E1 ∧ soon E2) {row['n_pair']}  P {row['probability']:.2f} against "
-              f"{row['base_probability']:.4f} ({lift})")
+        print(
+            f"  {row['antecedent']} ⇒ {row['consequent']}{side}  n(E1) {row['n_antecedent']}"
+            f"  n(E1 ∧ soon E2) {row['n_pair']}  P {row['probability']:.2f} against "
+            f"{row['base_probability']:.4f} ({lift})"
+        )
         print(f"      {row['verdict']}")
     return 0

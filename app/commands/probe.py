@@ -25,8 +25,11 @@ from app.cli import CommandError, load_agent_checkpoint
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("checkpoint", type=Path, help="an agent checkpoint, or a folder of them")
-    parser.add_argument("--action", default="qa(bang, 1)",
-                        help="the action to call, as the dashboard names it (qa(bang, 1))")
+    parser.add_argument(
+        "--action",
+        default="qa(bang, 1)",
+        help="the action to call, as the dashboard names it (qa(bang, 1))",
+    )
     parser.add_argument("--episodes", type=int, default=40, help="episodes (40)")
     parser.add_argument("--steps", type=int, default=300, help="steps per episode (300)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the episodes (0)")
@@ -56,8 +59,14 @@ def _plans(agent, action) -> list[dict]:
     rows = []
     for plan_id in action.plans:
         plan, dbn = agent.plans[plan_id], agent.model.dbns[plan_id]
-        rows.append({"dbn": str(dbn), "brel": round(dbn.brel, 3),
-                     "successes": plan.successes, "attempts": plan.attempts})
+        rows.append(
+            {
+                "dbn": str(dbn),
+                "brel": round(dbn.brel, 3),
+                "successes": plan.successes,
+                "attempts": plan.attempts,
+            }
+        )
     return rows
 
 
@@ -66,8 +75,10 @@ def _line(label: str, steps, labels, episodes: int) -> str:
     mean = f", after {sum(reached) / len(reached):.0f} steps on average" if reached else ""
     moved = sum("block moved" in e for e in labels)
     fell = sum("block fell" in e for e in labels)
-    return (f"{label}: goal in {len(reached)}/{episodes} episodes{mean}; "
-            f"block moved in {moved}, fell in {fell}")
+    return (
+        f"{label}: goal in {len(reached)}/{episodes} episodes{mean}; "
+        f"block moved in {moved}, fell in {fell}"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -84,8 +95,9 @@ def run(args: argparse.Namespace) -> int:
             + (", ".join(same or names) or "none but the motors")
         )
     if action.motor:
-        raise CommandError(f"{action.name} is a motor action: it sets its value at once, "
-                           "there is no plan to probe")
+        raise CommandError(
+            f"{action.name} is a motor action: it sets its value at once, there is no plan to probe"
+        )
     from qlap.evaluation import probe
     from sim.world import World
 
@@ -93,19 +105,27 @@ def run(args: argparse.Namespace) -> int:
         result = probe(agent, world, action.name, args.episodes, args.steps, args.seed, watch)
     plans = _plans(agent, action)
     if args.json:
-        data = {"checkpoint": str(path), "step": agent.t, "status": action.status(agent.params),
-                "success_rate": action.success_rate, "plans": plans, **result.to_dict()}
+        data = {
+            "checkpoint": str(path),
+            "step": agent.t,
+            "status": action.status(agent.params),
+            "success_rate": action.success_rate,
+            "plans": plans,
+            **result.to_dict(),
+        }
         print(json.dumps(data, indent=2))
         return 0
-    print(f"{action.name} of the agent at step {agent.t} ({path}): "
-          f"{action.status(agent.params)}, success rate {action.success_rate:.2f} "
-          f"over {action.attempts} attempts")
+    print(
+        f"{action.name} of the agent at step {agent.t} ({path}): "
+        f"{action.status(agent.params)}, success rate {action.success_rate:.2f} "
+        f"over {action.attempts} attempts"
+    )
     for row in plans:
-        print(f"  plan {row['dbn']}  brel {row['brel']:.2f}  "
-              f"{row['successes']}/{row['attempts']}")
+        print(f"  plan {row['dbn']}  brel {row['brel']:.2f}  {row['successes']}/{row['attempts']}")
     calls = sum(result.calls)
-    print(_line("calling it", result.goal_steps, result.labels, result.episodes)
-          + f"; called {calls} times, in {sum(c > 0 for c in result.calls)} episodes")
-    print(_line("babbling  ", result.baseline_goal_steps, result.baseline_labels,
-                result.episodes))
+    print(
+        _line("calling it", result.goal_steps, result.labels, result.episodes)
+        + f"; called {calls} times, in {sum(c > 0 for c in result.calls)} episodes"
+    )
+    print(_line("babbling  ", result.baseline_goal_steps, result.baseline_labels, result.episodes))
     return 0

@@ -16,8 +16,11 @@ from app.cli import CommandError, load_settings
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The command's options."""
     parser.add_argument("study", metavar="STUDY", help="the study's id or name")
-    parser.add_argument("--out", default=None,
-                        help="folder for the files (default: reports/<name> in the data folder)")
+    parser.add_argument(
+        "--out",
+        default=None,
+        help="folder for the files (default: reports/<name> in the data folder)",
+    )
     parser.add_argument("--db", default=None, help="the SQLite log (default $QLAP_DB)")
     parser.add_argument("--no-png", action="store_true", help="HTML figures only")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -25,7 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Read the study from the log, write the files, print the summary table."""
-    from app import report, study
+    from app.studies import report, study
+
     settings = load_settings(args.db)
     db_path = settings.db_path
     try:

@@ -22,37 +22,60 @@ from app.cli import CommandError, add_episode_end_argument, add_set_argument, pa
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=150_000, help="agent steps (150000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of world and agent (0)")
-    parser.add_argument("--hidden", default="",
-                        help="comma-separated hidden variables, e.g. bang,z_f")
-    parser.add_argument("--reveal-at", type=int, default=None,
-                        help="step after which to reveal them")
-    parser.add_argument("--evaluate-every", type=int, default=10_000,
-                        help="steps between evaluations; 0 for none (10000)")
+    parser.add_argument(
+        "--hidden", default="", help="comma-separated hidden variables, e.g. bang,z_f"
+    )
+    parser.add_argument(
+        "--reveal-at", type=int, default=None, help="step after which to reveal them"
+    )
+    parser.add_argument(
+        "--evaluate-every",
+        type=int,
+        default=10_000,
+        help="steps between evaluations; 0 for none (10000)",
+    )
     parser.add_argument("--episodes", type=int, default=100, help="episodes per evaluation (100)")
     add_episode_end_argument(parser)
     add_set_argument(parser)
-    parser.add_argument("--action-choice", choices=("random", "iac"), default=None,
-                        help="how exploration actions are chosen (random, the paper's; or the "
-                             "--set action_choice value)")
-    parser.add_argument("--checkpoint-dir", type=Path, default=None,
-                        help="folder for checkpoints (none written without it)")
+    parser.add_argument(
+        "--action-choice",
+        choices=("random", "iac"),
+        default=None,
+        help="how exploration actions are chosen (random, the paper's; or the "
+        "--set action_choice value)",
+    )
+    parser.add_argument(
+        "--checkpoint-dir",
+        type=Path,
+        default=None,
+        help="folder for checkpoints (none written without it)",
+    )
     parser.add_argument("--checkpoint-every", type=int, default=10_000)
     parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint")
     parser.add_argument("--progress-every", type=int, default=1000)
-    parser.add_argument("--snapshots", type=Path, default=None,
-                        help="write every progress snapshot as a JSON line to this file")
+    parser.add_argument(
+        "--snapshots",
+        type=Path,
+        default=None,
+        help="write every progress snapshot as a JSON line to this file",
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _config(args: argparse.Namespace):
-    from app.runloop import RunConfig, RunConfigError
+    from app.runs.loop import RunConfig, RunConfigError
 
     hidden = tuple(h.strip() for h in args.hidden.split(",") if h.strip())
     config = RunConfig(
-        seed=args.seed, steps=args.steps, hidden=hidden, reveal_at=args.reveal_at,
-        action_choice=args.action_choice, evaluate_every=args.evaluate_every or None,
-        evaluation_episodes=args.episodes, checkpoint_every=args.checkpoint_every or None,
+        seed=args.seed,
+        steps=args.steps,
+        hidden=hidden,
+        reveal_at=args.reveal_at,
+        action_choice=args.action_choice,
+        evaluate_every=args.evaluate_every or None,
+        evaluation_episodes=args.episodes,
+        checkpoint_every=args.checkpoint_every or None,
         episode_end=args.episode_end,
         params=parse_overrides(args.overrides),
     )
@@ -96,51 +119,75 @@ def _summary(loop, snapshot: dict, seconds: float) -> dict:
         "landmarks": snapshot["landmarks"],
         "non_motor_actions": [
             {k: a[k] for k in ("name", "status", "rate", "attempts", "plans", "calls")}
-            for a in structure["actions"] if not a["motor"]
+            for a in structure["actions"]
+            if not a["motor"]
         ],
         "evaluations": [
-            {**{k: e[k] for k in ("step", "mean_reward", "stderr", "success_rate",
-                                  "baseline_mean_reward", "baseline_stderr", "has_task_action")},
-             # episodes in which qa(bang, 1) was called, and those of them that succeeded
-             # (None in evaluations logged before session 8)
-             "called_episodes": e.get("called_episodes"),
-             "called_successes": e.get("called_successes"),
-             # mean (and standard error) of own minus babbling reward, episode by episode
-             "paired_difference": e.get("paired_difference"),
-             "paired_stderr": e.get("paired_stderr")}
+            {
+                **{
+                    k: e[k]
+                    for k in (
+                        "step",
+                        "mean_reward",
+                        "stderr",
+                        "success_rate",
+                        "baseline_mean_reward",
+                        "baseline_stderr",
+                        "has_task_action",
+                    )
+                },
+                # episodes in which qa(bang, 1) was called, and those of them that succeeded
+                # (None in evaluations logged before session 8)
+                "called_episodes": e.get("called_episodes"),
+                "called_successes": e.get("called_successes"),
+                # mean (and standard error) of own minus babbling reward, episode by episode
+                "paired_difference": e.get("paired_difference"),
+                "paired_stderr": e.get("paired_stderr"),
+            }
             for e in loop.evaluations
         ],
     }
 
 
 def _print_summary(summary: dict) -> None:
-    print(f"steps {summary['step']} in {summary['seconds']} s "
-          f"({summary['steps_per_second_overall']} steps/s overall, "
-          f"{summary['evaluation_seconds']} s evaluating)")
-    print(f"DBNs {summary['dbns']}, plans {summary['plans']}, actions {summary['actions']}, "
-          f"blocks replaced {summary['blocks_replaced']} (falls {summary['falls']}), "
-          f"block moved on {summary['block_moved_steps']} steps")
+    print(
+        f"steps {summary['step']} in {summary['seconds']} s "
+        f"({summary['steps_per_second_overall']} steps/s overall, "
+        f"{summary['evaluation_seconds']} s evaluating)"
+    )
+    print(
+        f"DBNs {summary['dbns']}, plans {summary['plans']}, actions {summary['actions']}, "
+        f"blocks replaced {summary['blocks_replaced']} (falls {summary['falls']}), "
+        f"block moved on {summary['block_moved_steps']} steps"
+    )
     for action in summary["non_motor_actions"]:
         calls = action["calls"]
-        print(f"  {action['name']:32s} {action['status']:6s} rate {action['rate']:.2f} "
-              f"attempts {action['attempts']:5d} plans {len(action['plans'])} "
-              f"calls expl {calls.get('exploration', 0)} sub {calls.get('subaction', 0)}")
+        print(
+            f"  {action['name']:32s} {action['status']:6s} rate {action['rate']:.2f} "
+            f"attempts {action['attempts']:5d} plans {len(action['plans'])} "
+            f"calls expl {calls.get('exploration', 0)} sub {calls.get('subaction', 0)}"
+        )
     for e in summary["evaluations"]:
         called = ""
         if e["has_task_action"] and e.get("called_episodes") is not None:
-            called = (f"; qa(bang, 1) called in {e['called_episodes']} episodes, "
-                      f"{e['called_successes']} of them successes")
+            called = (
+                f"; qa(bang, 1) called in {e['called_episodes']} episodes, "
+                f"{e['called_successes']} of them successes"
+            )
         if e["has_task_action"] and e.get("paired_difference") is not None:
-            called += (f"; paired difference {e['paired_difference']:+.3f} ± "
-                       f"{e['paired_stderr']:.3f}")
-        print(f"  eval @{e['step']:7d}: {e['mean_reward']:+.3f} ± {e['stderr']:.3f} "
-              f"(success {e['success_rate']:.2f}; babbling {e['baseline_mean_reward']:+.3f} ± "
-              f"{e['baseline_stderr']:.3f}){'' if e['has_task_action'] else ' [no qa(bang, 1)]'}"
-              f"{called}")
+            called += (
+                f"; paired difference {e['paired_difference']:+.3f} ± {e['paired_stderr']:.3f}"
+            )
+        print(
+            f"  eval @{e['step']:7d}: {e['mean_reward']:+.3f} ± {e['stderr']:.3f} "
+            f"(success {e['success_rate']:.2f}; babbling {e['baseline_mean_reward']:+.3f} ± "
+            f"{e['baseline_stderr']:.3f}){'' if e['has_task_action'] else ' [no qa(bang, 1)]'}"
+            f"{called}"
+        )
 
 
 def run(args: argparse.Namespace) -> int:
-    from app.runloop import RunLoop
+    from app.runs.loop import RunLoop
 
     config = _config(args)
     started = time.perf_counter()

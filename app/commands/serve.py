@@ -28,35 +28,50 @@ VIEW_WAIT = 120.0
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8000, help="port to bind (default 8000)")
-    parser.add_argument("--db", default=None,
-                        help="SQLite log (default $QLAP_DB or ./data/qlap.db)")
+    parser.add_argument(
+        "--db", default=None, help="SQLite log (default $QLAP_DB or ./data/qlap.db)"
+    )
     parser.add_argument("--no-run", action="store_true", help="do not start the default run")
     parser.add_argument("--seed", type=int, default=0, help="seed of the default run (default 0)")
-    parser.add_argument("--steps", type=int, default=150_000,
-                        help="step budget of the default run (default 150000)")
-    parser.add_argument("--token", default=None,
-                        help="secret every API request must carry (default $QLAP_TOKEN; made "
-                             "up when --host is not loopback)")
-    parser.add_argument("--no-token", action="store_true",
-                        help="serve a non-loopback address without a token (anyone who can "
-                             "reach it can start processes)")
-    parser.add_argument("--allow-host", action="append", default=[], metavar="NAME",
-                        help="a host name to accept in Host besides the loopback ones "
-                             "(repeatable; '*' accepts any; also $QLAP_ALLOWED_HOSTS)")
+    parser.add_argument(
+        "--steps", type=int, default=150_000, help="step budget of the default run (default 150000)"
+    )
+    parser.add_argument(
+        "--token",
+        default=None,
+        help="secret every API request must carry (default $QLAP_TOKEN; made "
+        "up when --host is not loopback)",
+    )
+    parser.add_argument(
+        "--no-token",
+        action="store_true",
+        help="serve a non-loopback address without a token (anyone who can "
+        "reach it can start processes)",
+    )
+    parser.add_argument(
+        "--allow-host",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="a host name to accept in Host besides the loopback ones "
+        "(repeatable; '*' accepts any; also $QLAP_ALLOWED_HOSTS)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     import uvicorn
 
     from app.main import create_app
+
     settings = secure(load_settings(args.db), args)
     if args.steps < 1:
         raise CommandError(f"--steps must be at least 1, not {args.steps}")
     _check_port(args.host, args.port)
     args.token = settings.token
     app = create_app(settings)
-    config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning",
-                            timeout_graceful_shutdown=3)
+    config = uvicorn.Config(
+        app, host=args.host, port=args.port, log_level="warning", timeout_graceful_shutdown=3
+    )
     server = _make_server(config)
     threading.Thread(target=_announce, args=(server, app, args), daemon=True).start()
     server.run()
@@ -77,16 +92,27 @@ def secure(settings, args: argparse.Namespace):
         hosts.append(args.host.lower())
     if not is_loopback(args.host):
         if args.no_token:
-            print(f"WARNING: serving {args.host} with no token: anyone who can reach this "
-                  "port can start and stop processes here", file=sys.stderr, flush=True)
+            print(
+                f"WARNING: serving {args.host} with no token: anyone who can reach this "
+                "port can start and stop processes here",
+                file=sys.stderr,
+                flush=True,
+            )
         elif not token:
             token = secrets.token_urlsafe(24)
-            print(f"qlap serve: {args.host} is not a loopback address, so the API needs a "
-                  "token; made one up (give your own with --token or QLAP_TOKEN)",
-                  file=sys.stderr, flush=True)
+            print(
+                f"qlap serve: {args.host} is not a loopback address, so the API needs a "
+                "token; made one up (give your own with --token or QLAP_TOKEN)",
+                file=sys.stderr,
+                flush=True,
+            )
         if wildcard and not hosts:
-            print("qlap serve: only loopback names are accepted in Host; add the names this "
-                  "machine is reached by with --allow-host NAME", file=sys.stderr, flush=True)
+            print(
+                "qlap serve: only loopback names are accepted in Host; add the names this "
+                "machine is reached by with --allow-host NAME",
+                file=sys.stderr,
+                flush=True,
+            )
     return dataclasses.replace(settings, token=token or None, allowed_hosts=tuple(hosts))
 
 
@@ -110,8 +136,9 @@ def _check_port(host: str, port: int) -> None:
         try:
             probe.bind((host, port))
         except OSError as error:
-            raise CommandError(f"cannot bind {host}:{port} ({error.strerror}); "
-                               "choose another with --port") from None
+            raise CommandError(
+                f"cannot bind {host}:{port} ({error.strerror}); choose another with --port"
+            ) from None
 
 
 def _announce(server, app, args: argparse.Namespace) -> None:
@@ -124,7 +151,7 @@ def _announce(server, app, args: argparse.Namespace) -> None:
     if args.no_run:
         return
     from app import db as runlog
-    from app.runloop import RunConfig
+    from app.runs.loop import RunConfig
 
     run_id = app.state.manager.start(RunConfig(seed=args.seed, steps=args.steps), name="default")
     print(f"run {run_id} started (seed {args.seed}, {args.steps} steps)", flush=True)

@@ -1,4 +1,4 @@
-"""The REST API on real workers (app/api/, app/manager.py): lifecycle, metrics, every error."""
+"""The REST API on real workers (app/api/, app/runs/manager.py): lifecycle, metrics, every error."""
 
 from __future__ import annotations
 
@@ -30,12 +30,15 @@ def test_start_list_metrics_grow_stop_delete(client, wait_for):
     wait_for(lambda: status_of(client, run["id"]) == "running")
     early = client.get(f"/api/runs/{run['id']}/pairs", params={"consequent": "bang→1"})
     assert early.status_code == 409
-    assert early.json() == {"detail": f"run {run['id']} has no checkpoint yet: one is written "
-                                      "every checkpoint_every steps and when the run stops"}
+    assert early.json() == {
+        "detail": f"run {run['id']} has no checkpoint yet: one is written "
+        "every checkpoint_every steps and when the run stops"
+    }
     first = wait_for(lambda: client.get(f"/api/runs/{run['id']}/metrics").json())
     last_step = first[-1]["step"]
-    later = wait_for(lambda: client.get(f"/api/runs/{run['id']}/metrics",
-                                        params={"since": last_step}).json())
+    later = wait_for(
+        lambda: client.get(f"/api/runs/{run['id']}/metrics", params={"since": last_step}).json()
+    )
     assert all(row["step"] > last_step for row in later)
     assert later[0]["step"] % 200 == 0
 
@@ -73,8 +76,14 @@ def test_finished_run_exports_and_structure(client, wait_for):
     assert len(lines) == 13
 
     export = client.get(f"/api/runs/{run['id']}/export.json").json()
-    assert set(export) == {"run", "metrics", "evaluations", "landmark_changes",
-                           "action_changes", "structure"}
+    assert set(export) == {
+        "run",
+        "metrics",
+        "evaluations",
+        "landmark_changes",
+        "action_changes",
+        "structure",
+    }
     assert export["run"]["status"] == "finished"
     assert len(export["metrics"]) == 12
 
@@ -87,8 +96,10 @@ def test_finished_run_exports_and_structure(client, wait_for):
     dbns = client.get(f"/api/runs/{run['id']}/dbns").json()
     assert len(dbns["dbns"]) == metrics[-1]["dbns"]
 
-    pairs = client.get(f"/api/runs/{run['id']}/pairs",
-                       params={"consequent": "h_x'->+", "top": 2, "min_successes": 5})
+    pairs = client.get(
+        f"/api/runs/{run['id']}/pairs",
+        params={"consequent": "h_x'->+", "top": 2, "min_successes": 5},
+    )
     assert pairs.status_code == 200, pairs.text
     body = pairs.json()
     assert body["step"] == 2400 and body["checkpoint"].endswith("step-2400")
@@ -100,11 +111,14 @@ def test_finished_run_exports_and_structure(client, wait_for):
     assert (second["antecedent"], second["probability"]) == ("h_y'→0", 0.2571)
     assert second["blockers"] == [
         "P(soon E2 | E1) < min_pair_lift · P(soon E2)",
-        "restriction 1: E1 is not a motor event and not reliably predicted"]
+        "restriction 1: E1 is not a motor event and not reliably predicted",
+    ]
     assert second["predictor"]["text"] == "DBN#2⟨∅ : u_y→(0, +∞) ⇒ h_y'→0⟩"
-    for params, words in (({"consequent": "bang->2"}, "its events on bang: bang→1"),
-                          ({}, "give a consequent or an antecedent (or both)"),
-                          ({"consequent": ""}, "give a consequent or an antecedent (or both)")):
+    for params, words in (
+        ({"consequent": "bang->2"}, "its events on bang: bang→1"),
+        ({}, "give a consequent or an antecedent (or both)"),
+        ({"consequent": ""}, "give a consequent or an antecedent (or both)"),
+    ):
         refused = client.get(f"/api/runs/{run['id']}/pairs", params=params)
         assert refused.status_code == 422 and words in refused.json()["detail"]
     assert client.get(f"/api/runs/{run['id']}/pairs", params={"top": 0}).status_code == 422
@@ -124,12 +138,22 @@ def test_finished_run_exports_and_structure(client, wait_for):
     assert blocks[-1].startswith("event: run\n")
 
 
-@pytest.mark.parametrize("path", [
-    "/api/runs/999", "/api/runs/999/metrics", "/api/runs/999/evaluations",
-    "/api/runs/999/landmarks", "/api/runs/999/actions", "/api/runs/999/dbns",
-    "/api/runs/999/export.csv", "/api/runs/999/export.json", "/api/runs/999/events",
-    "/api/runs/999/pairs?consequent=bang→1", "/api/runs/999/ladder",
-])
+@pytest.mark.parametrize(
+    "path",
+    [
+        "/api/runs/999",
+        "/api/runs/999/metrics",
+        "/api/runs/999/evaluations",
+        "/api/runs/999/landmarks",
+        "/api/runs/999/actions",
+        "/api/runs/999/dbns",
+        "/api/runs/999/export.csv",
+        "/api/runs/999/export.json",
+        "/api/runs/999/events",
+        "/api/runs/999/pairs?consequent=bang→1",
+        "/api/runs/999/ladder",
+    ],
+)
 def test_unknown_run_is_404(client, path):
     response = client.get(path)
     assert response.status_code == 404
@@ -141,21 +165,27 @@ def test_stop_and_delete_of_unknown_run_are_404(client):
     assert client.delete("/api/runs/999").status_code == 404
 
 
-@pytest.mark.parametrize(("config", "field", "words"), [
-    ({"steps": -5}, "steps", "greater than 0"),
-    ({"steps": "many"}, "steps", "valid integer"),
-    ({"seed": -1}, "seed", "greater than or equal to 0"),
-    ({"hidden": ["bang", "nose"]}, "hidden", "unknown variable(s) nose"),
-    ({"hidden": "bang"}, "hidden", "valid list"),
-    ({"action_choice": "greedy"}, "action_choice", "'random' or 'iac'"),
-    ({"evaluate_every": 0}, "evaluate_every", "greater than 0"),
-    ({"episode_end": "never"}, "episode_end", "'task' or 'moved'"),
-    ({"colour": "red"}, "colour", "Extra inputs are not permitted"),
-    ({"params": {"plan_choice": "greedy"}}, "params",
-     "plan_choice must be one of 'success', 'state', not 'greedy'"),
-    ({"params": {"no_such": 1}}, "params", "unknown parameter 'no_such'"),
-    ({"params": {"soon_window": "ten"}}, "params", "bad value for soon_window: 'ten'"),
-])
+@pytest.mark.parametrize(
+    ("config", "field", "words"),
+    [
+        ({"steps": -5}, "steps", "greater than 0"),
+        ({"steps": "many"}, "steps", "valid integer"),
+        ({"seed": -1}, "seed", "greater than or equal to 0"),
+        ({"hidden": ["bang", "nose"]}, "hidden", "unknown variable(s) nose"),
+        ({"hidden": "bang"}, "hidden", "valid list"),
+        ({"action_choice": "greedy"}, "action_choice", "'random' or 'iac'"),
+        ({"evaluate_every": 0}, "evaluate_every", "greater than 0"),
+        ({"episode_end": "never"}, "episode_end", "'task' or 'moved'"),
+        ({"colour": "red"}, "colour", "Extra inputs are not permitted"),
+        (
+            {"params": {"plan_choice": "greedy"}},
+            "params",
+            "plan_choice must be one of 'success', 'state', not 'greedy'",
+        ),
+        ({"params": {"no_such": 1}}, "params", "unknown parameter 'no_such'"),
+        ({"params": {"soon_window": "ten"}}, "params", "bad value for soon_window: 'ten'"),
+    ],
+)
 def test_bad_config_is_422_naming_the_field(client, config, field, words):
     response = client.post("/api/runs", json=config)
     assert response.status_code == 422
@@ -166,13 +196,15 @@ def test_bad_config_is_422_naming_the_field(client, config, field, words):
     assert client.get("/api/runs").json() == []
 
 
-@pytest.mark.parametrize(("body", "message"), [
-    ("[1, 2]", "body: Input should be a valid dictionary"),
-    ("{not json", "body: JSON decode error"),
-])
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ("[1, 2]", "body: Input should be a valid dictionary"),
+        ("{not json", "body: JSON decode error"),
+    ],
+)
 def test_a_body_that_is_no_config_is_422(client, body, message):
-    response = client.post("/api/runs", content=body,
-                           headers={"Content-Type": "application/json"})
+    response = client.post("/api/runs", content=body, headers={"Content-Type": "application/json"})
     assert response.status_code == 422
     assert response.json()["message"].startswith(message)
 
@@ -199,8 +231,9 @@ def test_beyond_the_run_limit_is_429_and_running_run_cannot_be_deleted(client, w
 
 
 def test_variables_lists_the_hideable_sensors(client):
-    assert client.get("/api/variables").json() == {"hideable": [
-        "h_x", "h_y", "x_rl", "x_lr", "y_tb", "z_f", "bang", "e_l", "e_r", "e_t"]}
+    assert client.get("/api/variables").json() == {
+        "hideable": ["h_x", "h_y", "x_rl", "x_lr", "y_tb", "z_f", "bang", "e_l", "e_r", "e_t"]
+    }
 
 
 def cpu_seconds(pid):
@@ -245,7 +278,8 @@ def test_a_run_going_in_another_process_cannot_be_stopped_or_deleted_here(client
     stopped = client.post(f"/api/runs/{run_id}/stop")
     assert stopped.status_code == 409
     assert stopped.json() == {
-        "detail": f"run {run_id} is running in study 3, not in this server; stop it there"}
+        "detail": f"run {run_id} is running in study 3, not in this server; stop it there"
+    }
     assert client.delete(f"/api/runs/{run_id}").status_code == 409
     assert status_of(client, run_id) == "running"
 
@@ -256,12 +290,21 @@ def test_metrics_fields_select_columns_and_unknown_ones_are_422(client, app_sett
     log = RunLog(app_settings.db_path)
     run_id = log.create_run({"steps": 10})
     for step in (100, 200):
-        log.log_metrics(run_id, {"step": step, "dbns": step // 100,
-                                 "landmarks": {"h_x": [0.5]}, "plan_stack": ["qa(bang, 1)"]})
+        log.log_metrics(
+            run_id,
+            {
+                "step": step,
+                "dbns": step // 100,
+                "landmarks": {"h_x": [0.5]},
+                "plan_stack": ["qa(bang, 1)"],
+            },
+        )
     log.close()
     rows = client.get(f"/api/runs/{run_id}/metrics", params={"fields": "step,dbns,landmarks"})
-    assert rows.json() == [{"step": 100, "dbns": 1, "landmarks": {"h_x": [0.5]}},
-                           {"step": 200, "dbns": 2, "landmarks": {"h_x": [0.5]}}]
+    assert rows.json() == [
+        {"step": 100, "dbns": 1, "landmarks": {"h_x": [0.5]}},
+        {"step": 200, "dbns": 2, "landmarks": {"h_x": [0.5]}},
+    ]
     full = client.get(f"/api/runs/{run_id}/metrics", params={"since": 100}).json()
     assert [row["step"] for row in full] == [200]
     assert full[0]["plan_stack"] == ["qa(bang, 1)"]

@@ -6,8 +6,16 @@ import io
 
 import pytest
 
-TINY = {"name": "api-tiny", "agents": 1, "steps": 1000, "evaluate_every": 500, "episodes": 2,
-        "checkpoint_every": 500, "seed": 3, "workers": 2}
+TINY = {
+    "name": "api-tiny",
+    "agents": 1,
+    "steps": 1000,
+    "evaluate_every": 500,
+    "episodes": 2,
+    "checkpoint_every": 500,
+    "seed": 3,
+    "workers": 2,
+}
 
 
 @pytest.fixture
@@ -15,31 +23,44 @@ def finished_study(client, wait_for):
     response = client.post("/api/studies", json=TINY)
     assert response.status_code == 201, response.text
     study_id = response.json()["id"]
-    wait_for(lambda: client.get(f"/api/studies/{study_id}").json()["status"]
-             in ("finished", "failed"), timeout=120)
+    wait_for(
+        lambda: client.get(f"/api/studies/{study_id}").json()["status"] in ("finished", "failed"),
+        timeout=120,
+    )
     return study_id
 
 
 def test_a_study_started_over_rest_finishes_with_its_runs_in_the_log(client, finished_study):
     study = client.get(f"/api/studies/{finished_study}").json()
     assert study["status"] == "finished" and study["alive"] is False
-    assert study["progress"] == {"transfer": {"runs": 1, "finished": 1, "steps": 2000},
-                                 "non-transfer": {"runs": 1, "finished": 1, "steps": 1000}}
+    assert study["progress"] == {
+        "transfer": {"runs": 1, "finished": 1, "steps": 2000},
+        "non-transfer": {"runs": 1, "finished": 1, "steps": 1000},
+    }
     runs = client.get("/api/runs", params={"study_id": finished_study}).json()
     assert sorted((r["condition"], r["status"]) for r in runs) == [
-        ("non-transfer", "finished"), ("transfer", "finished")]
+        ("non-transfer", "finished"),
+        ("transfer", "finished"),
+    ]
     assert [s["id"] for s in client.get("/api/studies").json()] == [finished_study]
 
 
 def test_the_summary_and_csv_carry_the_logged_evaluations(client, finished_study):
-    runs = {r["condition"]: r for r in
-            client.get("/api/runs", params={"study_id": finished_study}).json()}
+    runs = {
+        r["condition"]: r
+        for r in client.get("/api/runs", params={"study_id": finished_study}).json()
+    }
     summary = client.get(f"/api/studies/{finished_study}/summary").json()
     assert [f["key"] for f in summary["figures"]] == [
-        "fig3_reward", "fig4_bang_calls", "fig5_hand_block_calls", "fig6_dbns"]
+        "fig3_reward",
+        "fig4_bang_calls",
+        "fig5_hand_block_calls",
+        "fig6_dbns",
+    ]
     reward = {t["condition"]: t for t in summary["figures"][0]["traces"] if t["series"] == "reward"}
-    rows = list(csv.DictReader(io.StringIO(client.get(
-        f"/api/studies/{finished_study}/agents.csv").text)))
+    rows = list(
+        csv.DictReader(io.StringIO(client.get(f"/api/studies/{finished_study}/agents.csv").text))
+    )
     assert len(rows) == 4
     for condition, offset in (("non-transfer", 0), ("transfer", 1000)):
         metrics = client.get(f"/api/runs/{runs[condition]['id']}/metrics").json()

@@ -1,5 +1,5 @@
-"""The experiment through the CLI (app/experiment.py, `qlap experiment`, `qlap report`): a tiny
-study lands in the log, its report agrees with the log, the same seed gives the same numbers,
+"""The experiment through the CLI (app/studies/experiment.py, `qlap experiment`, `qlap report`): a
+tiny study lands in the log, its report agrees with the log, the same seed gives the same numbers,
 and a study killed midway resumes to the same result (QLAP.md §9; issue 6, "Tests")."""
 
 import csv
@@ -12,13 +12,29 @@ from pathlib import Path
 
 import pytest
 
-from app import db, study
+from app import db
 from app.cli import main
-from app.experiment import StudyConfig, StudyError, agent_seed, run_config
 from app.settings import Settings
+from app.studies import study
+from app.studies.experiment import StudyConfig, StudyError, agent_seed, run_config
 
-TINY = ["--agents", "2", "--steps", "3000", "--evaluate-every", "1000", "--checkpoint-every",
-        "500", "--episodes", "2", "--workers", "2", "--seed", "7", "--no-progress"]
+TINY = [
+    "--agents",
+    "2",
+    "--steps",
+    "3000",
+    "--evaluate-every",
+    "1000",
+    "--checkpoint-every",
+    "500",
+    "--episodes",
+    "2",
+    "--workers",
+    "2",
+    "--seed",
+    "7",
+    "--no-progress",
+]
 
 
 def run_cli(db_path: Path, *extra: str) -> int:
@@ -29,17 +45,29 @@ def numbers(db_path: Path, name: str) -> dict:
     """What a study computed, per (condition, agent): evaluations and learning metrics."""
     log = db.connect(db_path, readonly=True)
     out = {}
-    for run in log.query("select r.id, r.name, r.condition from runs r join studies s "
-                         "on r.study_id = s.id where s.name = ?", [name]):
+    for run in log.query(
+        "select r.id, r.name, r.condition from runs r join studies s "
+        "on r.study_id = s.id where s.name = ?",
+        [name],
+    ):
         key = (run["condition"], run["name"].rsplit("/", 1)[-1])
         out[key] = {
-            "evaluations": [tuple(r.values()) for r in log.query(
-                "select step, mean_reward, success_rate, baseline_mean_reward from evaluations "
-                "where run_id = ? order by step", [run["id"]])],
-            "metrics": [tuple(r.values()) for r in log.query(
-                "select step, dbns, plans, actions_open, actions_closed, landmarks_total, "
-                "landmarks, calls_total from metrics where run_id = ? order by step",
-                [run["id"]])],
+            "evaluations": [
+                tuple(r.values())
+                for r in log.query(
+                    "select step, mean_reward, success_rate, baseline_mean_reward from evaluations "
+                    "where run_id = ? order by step",
+                    [run["id"]],
+                )
+            ],
+            "metrics": [
+                tuple(r.values())
+                for r in log.query(
+                    "select step, dbns, plans, actions_open, actions_closed, landmarks_total, "
+                    "landmarks, calls_total from metrics where run_id = ? order by step",
+                    [run["id"]],
+                )
+            ],
         }
     log.close()
     return out
@@ -99,10 +127,13 @@ def test_tiny_study_lands_in_the_log(tiny):
     assert record.status == "finished"
     log = db.connect(tiny, readonly=True)
     runs = db.list_runs(log, record.id)
-    assert sorted((r["condition"], r["status"], r["step"]) for r in runs) == [
-        ("non-transfer", "finished", 3000)] * 2 + [("transfer", "finished", 6000)] * 2
-    steps = {r["condition"]: [e["step"] for e in db.rows_of(log, "evaluations", r["id"])]
-             for r in runs}
+    assert (
+        sorted((r["condition"], r["status"], r["step"]) for r in runs)
+        == [("non-transfer", "finished", 3000)] * 2 + [("transfer", "finished", 6000)] * 2
+    )
+    steps = {
+        r["condition"]: [e["step"] for e in db.rows_of(log, "evaluations", r["id"])] for r in runs
+    }
     log.close()
     # The transfer condition is evaluated over its second phase only.
     assert steps == {"non-transfer": [1000, 2000, 3000], "transfer": [4000, 5000, 6000]}
@@ -112,17 +143,31 @@ def test_report_files_agree_with_the_log(tiny, tmp_path, capsys):
     out = tmp_path / "report"
     assert main(["report", "tiny", "--db", str(tiny), "--out", str(out), "--no-png"]) == 0
     assert "| condition | agents | area under reward curve" in capsys.readouterr().out
-    for name in ("fig3_reward.html", "fig4_bang_calls.html", "fig5_hand_block_calls.html",
-                 "fig6_dbns.html", "agents.csv", "summary.md"):
+    for name in (
+        "fig3_reward.html",
+        "fig4_bang_calls.html",
+        "fig5_hand_block_calls.html",
+        "fig6_dbns.html",
+        "agents.csv",
+        "summary.md",
+    ):
         assert (out / name).stat().st_size > 0
     rows = list(csv.DictReader((out / "agents.csv").open()))
     assert len(rows) == 12
     log = db.connect(tiny, readonly=True)
     for row in rows:
-        evaluation = next(log.query("select mean_reward from evaluations where run_id = ? and "
-                                    "step = ?", [int(row["run_id"]), int(row["absolute_step"])]))
-        metric = next(log.query("select dbns from metrics where run_id = ? and step = ?",
-                                [int(row["run_id"]), int(row["absolute_step"])]))
+        evaluation = next(
+            log.query(
+                "select mean_reward from evaluations where run_id = ? and step = ?",
+                [int(row["run_id"]), int(row["absolute_step"])],
+            )
+        )
+        metric = next(
+            log.query(
+                "select dbns from metrics where run_id = ? and step = ?",
+                [int(row["run_id"]), int(row["absolute_step"])],
+            )
+        )
         assert float(row["reward"]) == evaluation["mean_reward"]
         assert float(row["dbns"]) == metric["dbns"]
     log.close()
@@ -137,8 +182,17 @@ def test_the_same_seed_reproduces_the_same_numbers(tiny):
 
 
 def test_a_killed_study_resumes_to_the_same_result(tiny):
-    command = [sys.executable, "-m", "app.cli", "experiment", *TINY, "--db", str(tiny),
-               "--name", "killed"]
+    command = [
+        sys.executable,
+        "-m",
+        "app.cli",
+        "experiment",
+        *TINY,
+        "--db",
+        str(tiny),
+        "--name",
+        "killed",
+    ]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     progressed = _wait_for(lambda: _max_step(tiny, "killed") >= 1500, timeout=120)
     process.send_signal(signal.SIGKILL)
@@ -169,8 +223,12 @@ def test_a_name_taken_by_another_config_is_refused(tiny, capsys):
 def _rows_before(db_path: Path, run_ids: list[int], moment: float) -> int:
     log = db.connect(db_path, readonly=True)
     marks = ",".join("?" * len(run_ids))
-    row = next(log.query(f"select count(*) as n from metrics where run_id in ({marks}) "
-                         "and wall_time < ?", [*run_ids, moment]))
+    row = next(
+        log.query(
+            f"select count(*) as n from metrics where run_id in ({marks}) and wall_time < ?",
+            [*run_ids, moment],
+        )
+    )
     log.close()
     return row["n"]
 
@@ -215,7 +273,7 @@ def _alive(pid: int) -> bool:
 
 
 def test_only_the_newest_checkpoints_are_kept(tmp_path):
-    from app.experiment import prune_checkpoints
+    from app.studies.experiment import prune_checkpoints
 
     for step in (500, 1000, 1500):
         for suffix in (".json", ".npz"):
@@ -224,14 +282,43 @@ def test_only_the_newest_checkpoints_are_kept(tmp_path):
     assert prune_checkpoints(tmp_path, 0) == []
     prune_checkpoints(tmp_path, 1)
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "runloop.json", "step-1500.json", "step-1500.npz"]
+        "runloop.json",
+        "step-1500.json",
+        "step-1500.npz",
+    ]
 
 
 def test_set_changes_the_study_config_and_a_bad_one_is_refused(tiny, capsys):
     # the same name with other parameters is another config
-    assert main(["experiment", *TINY, "--db", str(tiny), "--name", "tiny", "--set",
-                 "replay_history=true"]) == 2
+    assert (
+        main(
+            [
+                "experiment",
+                *TINY,
+                "--db",
+                str(tiny),
+                "--name",
+                "tiny",
+                "--set",
+                "replay_history=true",
+            ]
+        )
+        == 2
+    )
     assert "exists with another config" in capsys.readouterr().err
-    assert main(["experiment", *TINY, "--db", str(tiny), "--name", "other", "--set",
-                 "plan_choice=greedy"]) == 2
+    assert (
+        main(
+            [
+                "experiment",
+                *TINY,
+                "--db",
+                str(tiny),
+                "--name",
+                "other",
+                "--set",
+                "plan_choice=greedy",
+            ]
+        )
+        == 2
+    )
     assert "plan_choice must be one of 'success', 'state', not 'greedy'" in capsys.readouterr().err

@@ -8,7 +8,7 @@ import json
 import numpy as np
 
 from app.cli import main
-from app.ladder import _crossings, _followed, _onsets
+from app.diagnostics.ladder import _crossings, _followed, _onsets
 
 LINKS = [
     "motor ⇒ hand (u_x ⇒ h_x'→+)",
@@ -32,7 +32,10 @@ def test_crossings_onsets_and_followed_count_on_raw_readings() -> None:
     assert _crossings(x, 0.0, False, replaced).tolist() == [4]
     assert _onsets(np.array([True, True, False, True, False])).tolist() == [3]
     assert _followed(np.array([0, 2, 7]), np.array([3]), 2, 9) == {
-        "causes": 2, "followed": 1, "probability": 0.5}  # row 7 has no whole window left
+        "causes": 2,
+        "followed": 1,
+        "probability": 0.5,
+    }  # row 7 has no whole window left
 
 
 def test_ladder_of_a_saved_agent(saved_run, capsys) -> None:

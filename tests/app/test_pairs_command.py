@@ -33,8 +33,12 @@ def test_pairs_json_for_a_consequent(checkpoints, capsys):
 
 def test_pairs_text_follows_restriction_1_to_the_best_predictor(checkpoints, capsys):
     capsys.readouterr()
-    assert main(["pairs", str(checkpoints / "step-6000.json"), "--antecedent", "h_x'→+",
-                 "--top", "50"]) == 0
+    assert (
+        main(
+            ["pairs", str(checkpoints / "step-6000.json"), "--antecedent", "h_x'→+", "--top", "50"]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert out.startswith("pairs of the agent at step 6000")
     assert "a pair becomes a DBN with n(E1) ≥ 25, n(E1 ∧ soon E2) ≥ 5" in out
@@ -46,15 +50,18 @@ def test_pairs_text_follows_restriction_1_to_the_best_predictor(checkpoints, cap
     assert "the DBN exists: DBN#0⟨∅ : u_x→(0, +∞) ⇒ h_x'→+⟩ brel 0.9" in out
 
 
-@pytest.mark.parametrize(("extra", "message"), [
-    ([], "give --consequent or --antecedent (or both)"),
-    (["--consequent", ""], "give --consequent or --antecedent (or both)"),
-    # no bang→0: a new block's readings make no events (README, *The world*)
-    (["--consequent", "bang->2"], "has no event 'bang->2'; its events on bang: bang→1"),
-    (["--antecedent", "foo->1"], "it has no variable 'foo'; its variables: u_x, u_y, h_x,"),
-    (["--consequent", "bang→1", "--top", "0"], "--top must be at least 1, not 0"),
-    (["--consequent", "bang→1", "--min-successes", "-1"], "--min-successes must be 0 or more"),
-])
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ([], "give --consequent or --antecedent (or both)"),
+        (["--consequent", ""], "give --consequent or --antecedent (or both)"),
+        # no bang→0: a new block's readings make no events (README, *The world*)
+        (["--consequent", "bang->2"], "has no event 'bang->2'; its events on bang: bang→1"),
+        (["--antecedent", "foo->1"], "it has no variable 'foo'; its variables: u_x, u_y, h_x,"),
+        (["--consequent", "bang→1", "--top", "0"], "--top must be at least 1, not 0"),
+        (["--consequent", "bang→1", "--min-successes", "-1"], "--min-successes must be 0 or more"),
+    ],
+)
 def test_bad_input_is_one_line(checkpoints, capsys, extra, message):
     capsys.readouterr()
     assert main(["pairs", str(checkpoints), *extra]) == 2

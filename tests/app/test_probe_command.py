@@ -14,8 +14,19 @@ def checkpoints(saved_run):
 
 def test_probe_json_of_the_latest_checkpoint(checkpoints, capsys):
     capsys.readouterr()
-    code = main(["probe", str(checkpoints), "--action", "qa(h_x', (0, +∞))", "--episodes", "6",
-                 "--steps", "30", "--json"])
+    code = main(
+        [
+            "probe",
+            str(checkpoints),
+            "--action",
+            "qa(h_x', (0, +∞))",
+            "--episodes",
+            "6",
+            "--steps",
+            "30",
+            "--json",
+        ]
+    )
     assert code == 0
     data = json.loads(capsys.readouterr().out)
     assert (data["step"], data["action"], data["max_steps"]) == (6000, "qa(h_x', (0, +∞))", 30)
@@ -30,21 +41,39 @@ def test_probe_json_of_the_latest_checkpoint(checkpoints, capsys):
 
 def test_probe_text_names_both_policies(checkpoints, capsys):
     capsys.readouterr()
-    assert main(["probe", str(checkpoints / "step-6000.json"), "--action", "qa(h_x', (0, +∞))",
-                 "--episodes", "6", "--steps", "30"]) == 0
+    assert (
+        main(
+            [
+                "probe",
+                str(checkpoints / "step-6000.json"),
+                "--action",
+                "qa(h_x', (0, +∞))",
+                "--episodes",
+                "6",
+                "--steps",
+                "30",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "qa(h_x', (0, +∞)) of the agent at step 6000" in out
     assert "calling it: goal in 5/6 episodes" in out and "babbling  : goal in 3/6" in out
 
 
-@pytest.mark.parametrize(("extra", "message"), [
-    (["--action", "qa(bang, 1)"], "has no action 'qa(bang, 1)'; its actions: qa(h_x', "),
-    (["--action", "qa(h_x', 0)"],
-     "no action \"qa(h_x', 0)\"; its actions on h_x': qa(h_x', (-∞, 0)), "),
-    (["--episodes", "0"], "--episodes must be at least 1, not 0"),
-    (["--steps", "-5"], "--steps must be at least 1, not -5"),
-    (["--action", "qa(u_x, (0, +∞))"], "qa(u_x, (0, +∞)) is a motor action"),
-])
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--action", "qa(bang, 1)"], "has no action 'qa(bang, 1)'; its actions: qa(h_x', "),
+        (
+            ["--action", "qa(h_x', 0)"],
+            "no action \"qa(h_x', 0)\"; its actions on h_x': qa(h_x', (-∞, 0)), ",
+        ),
+        (["--episodes", "0"], "--episodes must be at least 1, not 0"),
+        (["--steps", "-5"], "--steps must be at least 1, not -5"),
+        (["--action", "qa(u_x, (0, +∞))"], "qa(u_x, (0, +∞)) is a motor action"),
+    ],
+)
 def test_bad_input_is_one_line(checkpoints, capsys, extra, message):
     capsys.readouterr()
     assert main(["probe", str(checkpoints), *extra]) == 2

@@ -1,13 +1,14 @@
-"""The report of a study (app/report.py, app/study.py) on a log written by hand: the curves,
-the CSV and the summary table carry exactly the logged numbers (QLAP.md §9)."""
+"""The report of a study (app/studies/report.py, app/studies/study.py) on a log written by hand: the
+curves, the CSV and the summary table carry exactly the logged numbers (QLAP.md §9)."""
 
 import csv
 import math
 
 import pytest
 
-from app import db, report, study
-from app.experiment import StudyConfig, open_study
+from app import db
+from app.studies import report, study
+from app.studies.experiment import StudyConfig, open_study
 
 CONFIG = StudyConfig(agents=2, steps=20_000, evaluate_every=10_000, episodes=2)
 
@@ -28,24 +29,42 @@ def logged(tmp_path):
     path = tmp_path / "qlap.db"
     record = open_study(path, CONFIG, "hand-made")
     log = db.RunLog(path)
-    rewards = {("non-transfer", 0): (1.0, 3.0), ("non-transfer", 1): (3.0, 5.0),
-               ("transfer", 0): (5.0, 7.0), ("transfer", 1): (7.0, 9.0)}
+    rewards = {
+        ("non-transfer", 0): (1.0, 3.0),
+        ("non-transfer", 1): (3.0, 5.0),
+        ("transfer", 0): (5.0, 7.0),
+        ("transfer", 1): (7.0, 9.0),
+    }
     for (condition, index), (first, second) in rewards.items():
-        run = log.create_run({"seed": 40 + index}, name=f"hand-made/{condition}/{index}",
-                             study_id=record.id, condition=condition)
+        run = log.create_run(
+            {"seed": 40 + index},
+            name=f"hand-made/{condition}/{index}",
+            study_id=record.id,
+            condition=condition,
+        )
         offset = 20_000 if condition == "transfer" else 0
         if condition == "transfer":
-            log.log_metrics(run, {"step": 20_000, "dbns": 7,
-                                  "calls_total": calls(0, (40, 5), (10, 5))})
-        log.log_metrics(run, {"step": offset + 10_000, "dbns": 9 + index,
-                              "calls_total": calls(4, (10, 2), (1, 3))})
+            log.log_metrics(
+                run, {"step": 20_000, "dbns": 7, "calls_total": calls(0, (40, 5), (10, 5))}
+            )
+        log.log_metrics(
+            run,
+            {"step": offset + 10_000, "dbns": 9 + index, "calls_total": calls(4, (10, 2), (1, 3))},
+        )
         log.log_metrics(run, {"step": offset + 10_500, "dbns": 99, "calls_total": {}})
-        log.log_metrics(run, {"step": offset + 20_000, "dbns": 12,
-                              "calls_total": calls(10, (12, 10), (1, 5))})
-        log.log_evaluation(run, offset + 10_000, {
-            "mean_reward": first, "baseline_mean_reward": -3.0, "success_rate": 0.5})
-        log.log_evaluation(run, offset + 20_000, {
-            "mean_reward": second, "baseline_mean_reward": -2.0, "success_rate": 1.0})
+        log.log_metrics(
+            run, {"step": offset + 20_000, "dbns": 12, "calls_total": calls(10, (12, 10), (1, 5))}
+        )
+        log.log_evaluation(
+            run,
+            offset + 10_000,
+            {"mean_reward": first, "baseline_mean_reward": -3.0, "success_rate": 0.5},
+        )
+        log.log_evaluation(
+            run,
+            offset + 20_000,
+            {"mean_reward": second, "baseline_mean_reward": -2.0, "success_rate": 1.0},
+        )
     log.close()
     return path, study.find_study(path, "hand-made")
 
@@ -84,7 +103,9 @@ def test_summary_gives_mean_stderr_areas_and_welch(logged):
     fig3 = summary["figures"][0]
     reward = [t for t in fig3["traces"] if t["series"] == "reward"]
     assert [(t["condition"], t["mean"], t["stderr"]) for t in reward] == [
-        ("transfer", [6.0, 8.0], [1.0, 1.0]), ("non-transfer", [2.0, 4.0], [1.0, 1.0])]
+        ("transfer", [6.0, 8.0], [1.0, 1.0]),
+        ("non-transfer", [2.0, 4.0], [1.0, 1.0]),
+    ]
 
 
 def test_report_files_carry_the_logged_numbers(logged, tmp_path):
@@ -93,26 +114,41 @@ def test_report_files_carry_the_logged_numbers(logged, tmp_path):
     out = tmp_path / "report"
     written = report.write_report(report.study_summary(record, data), data, out, png=False)
     names = sorted(p.name for p in written)
-    assert names == ["agents.csv", "fig3_reward.html", "fig4_bang_calls.html",
-                     "fig5_hand_block_calls.html", "fig6_dbns.html", "summary.md"]
+    assert names == [
+        "agents.csv",
+        "fig3_reward.html",
+        "fig4_bang_calls.html",
+        "fig5_hand_block_calls.html",
+        "fig6_dbns.html",
+        "summary.md",
+    ]
     assert (out / "plotly.min.js").exists()
     rows = list(csv.DictReader((out / "agents.csv").open()))
     assert len(rows) == 8
-    row = next(r for r in rows if r["condition"] == "transfer" and r["agent"] == "1"
-               and r["step"] == "20000")
+    row = next(
+        r
+        for r in rows
+        if r["condition"] == "transfer" and r["agent"] == "1" and r["step"] == "20000"
+    )
     assert (row["absolute_step"], row["reward"], row["dbns"]) == ("40000", "9.0", "12.0")
     text = (out / "summary.md").read_text()
     assert "| 10000 | 6.00 ± 1.00 (n=2) | 2.00 ± 1.00 (n=2) |" in text
     assert "| transfer | 2 | 7.00 ± 1.00 | 8.00 ± 1.00 | 10000 |" in text
     assert "t = 2.828, df = 2.0, p = 0.1056" in text
-    assert ("Gain over each agent's own babbling baseline (area under reward − baseline, reward "
-            "× 10000 steps): transfer 9.50 ± 1.00; non-transfer 5.50 ± 1.00. Welch's t-test on "
-            "the gain, transfer vs non-transfer: t = 2.828, df = 2.0, p = 0.1056.") in text
+    assert (
+        "Gain over each agent's own babbling baseline (area under reward − baseline, reward "
+        "× 10000 steps): transfer 9.50 ± 1.00; non-transfer 5.50 ± 1.00. Welch's t-test on "
+        "the gain, transfer vs non-transfer: t = 2.828, df = 2.0, p = 0.1056."
+    ) in text
     # The figures' data: transfer (T) then non-transfer (N) for each series, at each step.
-    assert ("| 20000 | 8.00 ± 1.00 | 4.00 ± 1.00 | 6.0 ± 0.0 | 6.0 ± 0.0 | 2.0 ± 0.0 "
-            "| 2.0 ± 0.0 | 10.0 ± 0.0 | 10.0 ± 0.0 | 12.0 ± 0.0 | 12.0 ± 0.0 |") in text
-    assert ("| 10000 | 6.00 ± 1.00 | 2.00 ± 1.00 | 4.0 ± 0.0 | 4.0 ± 0.0 | -39.0 ± 0.0 "
-            "| 11.0 ± 0.0 | -5.0 ± 0.0 | 5.0 ± 0.0 | 9.5 ± 0.5 | 9.5 ± 0.5 |") in text
+    assert (
+        "| 20000 | 8.00 ± 1.00 | 4.00 ± 1.00 | 6.0 ± 0.0 | 6.0 ± 0.0 | 2.0 ± 0.0 "
+        "| 2.0 ± 0.0 | 10.0 ± 0.0 | 10.0 ± 0.0 | 12.0 ± 0.0 | 12.0 ± 0.0 |"
+    ) in text
+    assert (
+        "| 10000 | 6.00 ± 1.00 | 2.00 ± 1.00 | 4.0 ± 0.0 | 4.0 ± 0.0 | -39.0 ± 0.0 "
+        "| 11.0 ± 0.0 | -5.0 ± 0.0 | 5.0 ± 0.0 | 9.5 ± 0.5 | 9.5 ± 0.5 |"
+    ) in text
 
 
 @pytest.mark.skipif(not report.CHROMIUM.exists(), reason="needs /usr/bin/chromium")
@@ -131,4 +167,3 @@ def test_a_study_without_runs_has_no_report(tmp_path):
     data = study.study_data(path, record)
     with pytest.raises(report.ReportError, match="no runs"):
         report.write_report(report.study_summary(record, data), data, tmp_path / "r")
-

@@ -10,13 +10,19 @@ from app import db as runlog
 from app.db import RunLog, RunNotFound
 
 SNAPSHOT = {
-    "step": 500, "dbns": 3, "plans": 1, "actions": {"open": 2, "full": 0, "closed": 1},
+    "step": 500,
+    "dbns": 3,
+    "plans": 1,
+    "actions": {"open": 2, "full": 0, "closed": 1},
     "landmarks": {"h_x": [1.5], "x_rl": [-0.5, 0.0]},
     "calls": {"x_rl→(0, +∞)": {"exploration": 4, "subaction": 1}},
     "calls_total": {"x_rl→(0, +∞)": {"exploration": 9, "subaction": 2}},
-    "exploration_action": "x_rl→(0, +∞)", "plan_stack": ["x_rl→(0, +∞)", "u_x→(0, +∞)"],
-    "steps_per_second": 812.5, "blocks_replaced": 2,
-    "replacement_reasons": {"fell": 1, "out_of_reach": 1}, "block_moved_steps": 37,
+    "exploration_action": "x_rl→(0, +∞)",
+    "plan_stack": ["x_rl→(0, +∞)", "u_x→(0, +∞)"],
+    "steps_per_second": 812.5,
+    "blocks_replaced": 2,
+    "replacement_reasons": {"fell": 1, "out_of_reach": 1},
+    "block_moved_steps": 37,
 }
 
 
@@ -32,19 +38,30 @@ def test_connect_uses_wal_and_creates_every_table(tmp_path):
     mode = database.execute("pragma journal_mode").fetchone()[0]
     assert mode == "wal"
     assert set(database.table_names()) == {
-        "runs", "metrics", "evaluations", "landmark_changes", "action_changes", "structures",
-        "sqlite_sequence"}  # runs' ids are AUTOINCREMENT: never handed out twice
+        "runs",
+        "metrics",
+        "evaluations",
+        "landmark_changes",
+        "action_changes",
+        "structures",
+        "sqlite_sequence",
+    }  # runs' ids are AUTOINCREMENT: never handed out twice
     assert database["metrics"].pks == ["run_id", "step"]
     assert "study_id" in database["runs"].columns_dict
     assert "condition" in database["runs"].columns_dict
 
 
 def test_run_row_moves_through_statuses(log):
-    run_id = log.create_run({"seed": 3, "steps": 1000}, name="first", study_id=7,
-                            condition="transfer")
+    run_id = log.create_run(
+        {"seed": 3, "steps": 1000}, name="first", study_id=7, condition="transfer"
+    )
     row = runlog.get_run(log.db, run_id)
     assert (row["status"], row["name"], row["study_id"], row["condition"]) == (
-        "created", "first", 7, "transfer")
+        "created",
+        "first",
+        7,
+        "transfer",
+    )
     assert row["config"] == {"seed": 3, "steps": 1000}
     assert row["steps"] == 1000
     log.set_status(run_id, "running")
@@ -75,8 +92,13 @@ def test_metrics_are_buffered_until_flush(log, tmp_path):
 
 def test_nested_calls_interval_and_total_are_split(log):
     run_id = log.create_run({"steps": 10})
-    snapshot = {"step": 1, "calls": {"interval": {"a": {"exploration": 1, "subaction": 0}},
-                                     "total": {"a": {"exploration": 5, "subaction": 2}}}}
+    snapshot = {
+        "step": 1,
+        "calls": {
+            "interval": {"a": {"exploration": 1, "subaction": 0}},
+            "total": {"a": {"exploration": 5, "subaction": 2}},
+        },
+    }
     log.log_metrics(run_id, snapshot)
     log.flush()
     (row,) = runlog.metrics(log.db, run_id)
@@ -95,18 +117,36 @@ def test_since_returns_only_later_steps(log):
 
 def test_evaluations_changes_and_structure(log):
     run_id = log.create_run({"steps": 10})
-    log.log_evaluation(run_id, 10_000, {"mean_reward": -1.5, "stderr": 0.2, "success_rate": 0.1,
-                                        "baseline_mean_reward": -2.9, "baseline_stderr": 0.05,
-                                        "rewards": [0.0] * 100})
+    log.log_evaluation(
+        run_id,
+        10_000,
+        {
+            "mean_reward": -1.5,
+            "stderr": 0.2,
+            "success_rate": 0.1,
+            "baseline_mean_reward": -2.9,
+            "baseline_stderr": 0.05,
+            "rewards": [0.0] * 100,
+        },
+    )
     log.log_landmark_change(run_id, 2000, "x_rl", 0.0)
     log.log_action_change(run_id, 4000, "bang→1", "open", None)
     log.log_structure(run_id, 4000, {"dbns": [{"id": 1}], "actions": [], "landmarks": {}})
     log.flush()
     (evaluation,) = runlog.rows_of(log.db, "evaluations", run_id)
-    assert evaluation == {"run_id": run_id, "step": 10_000, "mean_reward": -1.5, "stderr": 0.2,
-                          "success_rate": 0.1, "baseline_mean_reward": -2.9,
-                          "baseline_stderr": 0.05, "episodes": 100, "called_episodes": None,
-                          "paired_difference": None, "paired_stderr": None}
+    assert evaluation == {
+        "run_id": run_id,
+        "step": 10_000,
+        "mean_reward": -1.5,
+        "stderr": 0.2,
+        "success_rate": 0.1,
+        "baseline_mean_reward": -2.9,
+        "baseline_stderr": 0.05,
+        "episodes": 100,
+        "called_episodes": None,
+        "paired_difference": None,
+        "paired_stderr": None,
+    }
     (landmark,) = runlog.rows_of(log.db, "landmark_changes", run_id)
     assert (landmark["variable"], landmark["value"], landmark["change"]) == ("x_rl", 0.0, "added")
     (action,) = runlog.rows_of(log.db, "action_changes", run_id)
@@ -144,8 +184,13 @@ def test_runs_of_dead_processes_become_interrupted(log):
     log.update_run(long_created, created_at=time.time() - 120)
     assert runlog.mark_interrupted(log.db, lambda pid: pid == 111) == [dead, long_created]
     statuses = {row["id"]: row["status"] for row in runlog.list_runs(log.db)}
-    assert statuses == {alive: "running", dead: "interrupted", done: "finished",
-                        just_created: "created", long_created: "interrupted"}
+    assert statuses == {
+        alive: "running",
+        dead: "interrupted",
+        done: "finished",
+        just_created: "created",
+        long_created: "interrupted",
+    }
 
 
 def test_list_runs_of_one_study(log):
@@ -187,12 +232,22 @@ def test_an_evaluation_result_logs_its_paired_difference(log):
 
     run_id = log.create_run({"steps": 10})
     result = EvaluationResult(
-        step=20_000, episodes=2, mean_reward=4.0, stderr=6.0, success_rate=0.5,
-        rewards=(9.0, -1.0), steps=(100, 100), baseline_mean_reward=-1.0, baseline_stderr=0.0,
-        baseline_success_rate=0.0, baseline_rewards=(-1.0, -1.0), has_task_action=True, seed=0,
-        task_calls=(3, 0))
+        step=20_000,
+        episodes=2,
+        mean_reward=4.0,
+        stderr=6.0,
+        success_rate=0.5,
+        rewards=(9.0, -1.0),
+        steps=(100, 100),
+        baseline_mean_reward=-1.0,
+        baseline_stderr=0.0,
+        baseline_success_rate=0.0,
+        baseline_rewards=(-1.0, -1.0),
+        has_task_action=True,
+        seed=0,
+        task_calls=(3, 0),
+    )
     log.log_evaluation(run_id, 20_000, result)
     log.flush()
     (row,) = runlog.rows_of(log.db, "evaluations", run_id)
-    assert (row["called_episodes"], row["paired_difference"], row["paired_stderr"]) == (
-        1, 5.0, 5.0)
+    assert (row["called_episodes"], row["paired_difference"], row["paired_stderr"]) == (1, 5.0, 5.0)

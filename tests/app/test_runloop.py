@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import pytest
 
-from app.runloop import RunConfig, RunConfigError, RunLoop
+from app.runs.loop import RunConfig, RunConfigError, RunLoop
 from qlap.params import Params
 from qlap.protocol import VariableSpec
 
@@ -54,8 +54,13 @@ class Toy:
         return self._read(motors["u_x"], motors["u_y"], fell)
 
     def _read(self, ux, uy, fell):
-        reading = {"u_x": ux, "u_y": uy, "h_x": self.x, "z_f": 0.0 if fell else 7.0,
-                   "bang": float(fell)}
+        reading = {
+            "u_x": ux,
+            "u_y": uy,
+            "h_x": self.x,
+            "z_f": 0.0 if fell else 7.0,
+            "bang": float(fell),
+        }
         return {k: v for k, v in reading.items() if k not in self._hidden}
 
     def close(self):
@@ -66,17 +71,27 @@ SMALL = replace(Params(), learning_period=200, babble_only_steps=400)
 
 
 def config(**changes):
-    base = RunConfig(seed=3, steps=1000, evaluate_every=500, evaluation_episodes=3,
-                     checkpoint_every=400, params=SMALL, episode_steps=20)
+    base = RunConfig(
+        seed=3,
+        steps=1000,
+        evaluate_every=500,
+        evaluation_episodes=3,
+        checkpoint_every=400,
+        params=SMALL,
+        episode_steps=20,
+    )
     return replace(base, **changes)
 
 
 def test_runs_evaluates_checkpoints_and_reports(tmp_path):
     evaluations, checkpoints, progress = [], [], []
     with RunLoop(config(), checkpoint_dir=tmp_path, world_factory=Toy) as loop:
-        loop.run(on_progress=progress.append, progress_every=250,
-                 on_evaluation=lambda step, result: evaluations.append((step, result)),
-                 on_checkpoint=checkpoints.append)
+        loop.run(
+            on_progress=progress.append,
+            progress_every=250,
+            on_evaluation=lambda step, result: evaluations.append((step, result)),
+            on_checkpoint=checkpoints.append,
+        )
         assert loop.t == 1000
         assert loop.evaluation_world.seed == config().evaluation_seed != 3
         assert loop.evaluation_world.hidden == ()
@@ -85,7 +100,12 @@ def test_runs_evaluates_checkpoints_and_reports(tmp_path):
     assert all(r.episodes == 3 and len(r.rewards) == 3 for _, r in evaluations)
     assert checkpoints == [tmp_path / "step-400", tmp_path / "step-800"]
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "runloop.json", "step-400.json", "step-400.npz", "step-800.json", "step-800.npz"]
+        "runloop.json",
+        "step-400.json",
+        "step-400.npz",
+        "step-800.json",
+        "step-800.npz",
+    ]
     snapshot = progress[-1]
     assert snapshot["steps_per_second"] > 0 and snapshot["evaluations"] == 2
     assert snapshot["blocks_replaced"] >= 0 and snapshot["hidden"] == []
@@ -105,8 +125,9 @@ def test_resume_continues_from_the_latest_checkpoint(tmp_path):
     with RunLoop(config(steps=800), checkpoint_dir=tmp_path, world_factory=Toy) as first:
         first.run()
         saved = first.agent.snapshot()
-    with RunLoop(config(steps=1000), checkpoint_dir=tmp_path, resume=True,
-                 world_factory=Toy) as again:
+    with RunLoop(
+        config(steps=1000), checkpoint_dir=tmp_path, resume=True, world_factory=Toy
+    ) as again:
         assert again.t == 800
         assert again.agent.snapshot()["plans"] == saved["plans"]
         assert [e["step"] for e in again.evaluations] == [500]
@@ -117,8 +138,9 @@ def test_resume_continues_from_the_latest_checkpoint(tmp_path):
 
 
 def test_resume_without_checkpoint_starts_afresh(tmp_path):
-    with RunLoop(config(), checkpoint_dir=tmp_path / "empty", resume=True,
-                 world_factory=Toy) as loop:
+    with RunLoop(
+        config(), checkpoint_dir=tmp_path / "empty", resume=True, world_factory=Toy
+    ) as loop:
         assert loop.t == 0
 
 
@@ -142,11 +164,16 @@ def test_stop_early_and_close_twice():
     assert loop.world.closed == 2  # the world itself must be safe to close twice
 
 
-@pytest.mark.parametrize("changes, message", [
-    ({"steps": -1}, "steps"), ({"action_choice": "greedy"}, "action_choice"),
-    ({"reveal_at": -5}, "reveal_at"), ({"evaluation_episodes": 0}, "evaluation_episodes"),
-    ({"episode_end": "never"}, "episode_end must be one of moved, task, not 'never'"),
-])
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"steps": -1}, "steps"),
+        ({"action_choice": "greedy"}, "action_choice"),
+        ({"reveal_at": -5}, "reveal_at"),
+        ({"evaluation_episodes": 0}, "evaluation_episodes"),
+        ({"episode_end": "never"}, "episode_end must be one of moved, task, not 'never'"),
+    ],
+)
 def test_bad_configs_are_named_errors(changes, message):
     with pytest.raises(RunConfigError, match=message):
         RunLoop(config(**changes), world_factory=Toy)
@@ -169,8 +196,10 @@ def test_action_choice_comes_from_params_unless_given():
     assert from_params.action_choice == "iac" and from_params.agent_params.action_choice == "iac"
     assert RunConfig(action_choice="iac").agent_params.action_choice == "iac"
     assert RunConfig.from_dict(from_params.to_dict()) == from_params
-    with pytest.raises(RunConfigError, match="action_choice is 'random' but params.action_choice "
-                                             "is 'iac': give one of them"):
+    with pytest.raises(
+        RunConfigError,
+        match="action_choice is 'random' but params.action_choice is 'iac': give one of them",
+    ):
         RunConfig(action_choice="random", params=Params(action_choice="iac")).validate()
 
 
@@ -187,8 +216,23 @@ def test_qlap_run_prints_a_json_summary_and_writes_checkpoints(tmp_path, capsys)
     pytest.importorskip("pybullet")
     from app.cli import main
 
-    code = main(["run", "--steps", "400", "--seed", "2", "--evaluate-every", "200",
-                 "--episodes", "2", "--checkpoint-dir", str(tmp_path), "--json", "--quiet"])
+    code = main(
+        [
+            "run",
+            "--steps",
+            "400",
+            "--seed",
+            "2",
+            "--evaluate-every",
+            "200",
+            "--episodes",
+            "2",
+            "--checkpoint-dir",
+            str(tmp_path),
+            "--json",
+            "--quiet",
+        ]
+    )
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["step"] == 400 and [e["step"] for e in summary["evaluations"]] == [200, 400]
@@ -217,13 +261,33 @@ def test_qlap_run_set_overrides_a_parameter_and_names_bad_ones(tmp_path, capsys)
     from app.cli import main
     from qlap.agent import Agent
 
-    code = main(["run", "--steps", "300", "--evaluate-every", "0", "--checkpoint-dir",
-                 str(tmp_path), "--checkpoint-every", "300", "--set", "plan_choice=state",
-                 "--set", "replay_history=true", "--set", "follow_through_steps=2", "--quiet"])
+    code = main(
+        [
+            "run",
+            "--steps",
+            "300",
+            "--evaluate-every",
+            "0",
+            "--checkpoint-dir",
+            str(tmp_path),
+            "--checkpoint-every",
+            "300",
+            "--set",
+            "plan_choice=state",
+            "--set",
+            "replay_history=true",
+            "--set",
+            "follow_through_steps=2",
+            "--quiet",
+        ]
+    )
     assert code == 0
     params = Agent.load(tmp_path / "step-300").params
     assert (params.plan_choice, params.replay_history, params.follow_through_steps) == (
-        "state", True, 2)
+        "state",
+        True,
+        2,
+    )
     capsys.readouterr()
     for item, message in (
         ("plan_choice=greedy", "plan_choice must be one of 'success', 'state', not 'greedy'"),

@@ -12,7 +12,7 @@ import time
 import urllib.request
 
 from app import db as runlog
-from app.processes import pid_alive
+from app.runs.processes import pid_alive
 
 
 def free_port() -> int:
@@ -40,9 +40,22 @@ def test_serve_prints_urls_and_ctrl_c_leaves_no_orphans_with_a_live_stream_open(
     port = free_port()
     env = {**os.environ, "QLAP_LOG_EVERY": "200", "PYTHONUNBUFFERED": "1"}
     server = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--port", str(port),
-         "--db", str(tmp_path / "qlap.db"), "--steps", "10000000"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+        [
+            sys.executable,
+            "-m",
+            "app.cli",
+            "serve",
+            "--port",
+            str(port),
+            "--db",
+            str(tmp_path / "qlap.db"),
+            "--steps",
+            "10000000",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
         start_new_session=True,
     )
     try:

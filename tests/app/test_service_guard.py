@@ -30,8 +30,17 @@ def guarded(app_settings):
         client.__exit__(None, None, None)
 
 
-@pytest.mark.parametrize("host", ["127.0.0.1:8000", "localhost:8000", "[::1]:8000", "localhost",
-                                  "app.localhost:8000", "127.0.0.2"])
+@pytest.mark.parametrize(
+    "host",
+    [
+        "127.0.0.1:8000",
+        "localhost:8000",
+        "[::1]:8000",
+        "localhost",
+        "app.localhost:8000",
+        "127.0.0.2",
+    ],
+)
 def test_loopback_hosts_are_served(guarded, host):
     assert guarded().get("/api/runs", headers={"Host": host}).status_code == 200
 
@@ -40,8 +49,10 @@ def test_loopback_hosts_are_served(guarded, host):
 def test_other_hosts_are_400_dns_rebinding_finds_nothing(guarded, host):
     response = guarded().get("/api/runs", headers={"Host": host})
     assert response.status_code == 400
-    assert response.json() == {"detail": "this Host is not allowed; serve with --allow-host NAME "
-                                         "(or QLAP_ALLOWED_HOSTS) to accept it"}
+    assert response.json() == {
+        "detail": "this Host is not allowed; serve with --allow-host NAME "
+        "(or QLAP_ALLOWED_HOSTS) to accept it"
+    }
 
 
 def test_configured_hosts_are_served(guarded):
@@ -52,11 +63,18 @@ def test_configured_hosts_are_served(guarded):
     assert anyone.get("/api/runs", headers={"Host": "other.example"}).status_code == 200
 
 
-@pytest.mark.parametrize(("method", "path"), [
-    ("POST", "/api/runs/1/stop"), ("POST", "/api/runs/1/resume"), ("DELETE", "/api/runs/1"),
-    ("POST", "/api/runs"), ("POST", "/api/studies"), ("POST", "/api/studies/1/stop"),
-    ("POST", "/api/studies/1/resume"),
-])
+@pytest.mark.parametrize(
+    ("method", "path"),
+    [
+        ("POST", "/api/runs/1/stop"),
+        ("POST", "/api/runs/1/resume"),
+        ("DELETE", "/api/runs/1"),
+        ("POST", "/api/runs"),
+        ("POST", "/api/studies"),
+        ("POST", "/api/studies/1/stop"),
+        ("POST", "/api/studies/1/resume"),
+    ],
+)
 def test_a_foreign_origin_cannot_change_anything(guarded, app_settings, method, path):
     from app.db import RunLog
 
@@ -64,8 +82,12 @@ def test_a_foreign_origin_cannot_change_anything(guarded, app_settings, method, 
     run_id = log.create_run({"steps": 10})
     log.close()
     client = guarded()
-    response = client.request(method, path, headers={
-        "Origin": EVIL, "Content-Type": "application/x-www-form-urlencoded"}, content=b"")
+    response = client.request(
+        method,
+        path,
+        headers={"Origin": EVIL, "Content-Type": "application/x-www-form-urlencoded"},
+        content=b"",
+    )
     assert response.status_code == 403
     assert response.json()["detail"].startswith("cross-origin request refused")
     assert client.get(f"/api/runs/{run_id}").json()["status"] == "created"
@@ -83,13 +105,15 @@ def test_same_origin_and_originless_requests_pass_the_guard(guarded):
     assert (site.status_code, site.json()) == (403, {"detail": "cross-site request refused"})
 
 
-@pytest.mark.parametrize("kind", ["application/x-www-form-urlencoded", "text/plain",
-                                  "multipart/form-data; boundary=x"])
+@pytest.mark.parametrize(
+    "kind", ["application/x-www-form-urlencoded", "text/plain", "multipart/form-data; boundary=x"]
+)
 def test_state_changing_bodies_must_be_json(guarded, kind):
     response = guarded().post("/api/runs", content=b'{"steps": 5}', headers={"Content-Type": kind})
     assert response.status_code == 415
     assert response.json() == {
-        "detail": "request bodies must be JSON (Content-Type: application/json)"}
+        "detail": "request bodies must be JSON (Content-Type: application/json)"
+    }
 
 
 def test_a_body_over_1_mb_is_413_before_it_is_parsed(guarded):
@@ -103,8 +127,9 @@ def test_a_body_over_1_mb_is_413_before_it_is_parsed(guarded):
         for _ in range(11):
             yield b" " * 100_000
 
-    chunked = client.post("/api/runs", content=chunks(),
-                          headers={"Content-Type": "application/json"})
+    chunked = client.post(
+        "/api/runs", content=chunks(), headers={"Content-Type": "application/json"}
+    )
     assert chunked.status_code == 413
     assert client.get("/api/runs").json() == []
 

@@ -53,11 +53,18 @@ def test_an_old_log_gets_autoincrement_with_its_rows_kept(tmp_path):
 
     path = tmp_path / "old.db"
     old = sqlite_utils.Database(path)
-    old["runs"].create(runlog.SCHEMA["runs"]["columns"], pk="id",
-                       not_null=runlog.SCHEMA["runs"]["not_null"],
-                       defaults=runlog.SCHEMA["runs"]["defaults"])
-    old["runs"].insert_all([{"id": 1, "config": "{}", "created_at": 1.0, "name": "a"},
-                            {"id": 7, "config": "{}", "created_at": 2.0, "name": "b"}])
+    old["runs"].create(
+        runlog.SCHEMA["runs"]["columns"],
+        pk="id",
+        not_null=runlog.SCHEMA["runs"]["not_null"],
+        defaults=runlog.SCHEMA["runs"]["defaults"],
+    )
+    old["runs"].insert_all(
+        [
+            {"id": 1, "config": "{}", "created_at": 1.0, "name": "a"},
+            {"id": 7, "config": "{}", "created_at": 2.0, "name": "b"},
+        ]
+    )
     old.execute("delete from runs where id = 7")
     old.conn.commit()
     old.close()
@@ -78,8 +85,9 @@ def test_a_study_agent_is_deleted_only_with_its_study(client, app_settings):
     log.close()
     response = client.delete(f"/api/runs/{run_id}")
     assert response.status_code == 409
-    assert response.json() == {"detail": f"run {run_id} is an agent of study 4; it goes with its "
-                                         "study"}
+    assert response.json() == {
+        "detail": f"run {run_id} is an agent of study 4; it goes with its study"
+    }
 
 
 # --- a log that cannot be written --------------------------------------------------------------
@@ -117,7 +125,7 @@ def test_a_log_that_cannot_be_written_never_leaves_a_run_running(client, app_set
 
 
 def test_the_reaper_outlives_an_error(app_settings, wait_for):
-    from app.manager import RunManager
+    from app.runs.manager import RunManager
 
     manager = RunManager(app_settings)
     calls = []
@@ -136,8 +144,8 @@ def test_the_reaper_outlives_an_error(app_settings, wait_for):
 
 
 def test_a_worker_that_cannot_log_its_failure_leaves_the_reason(tmp_path, monkeypatch):
-    from app import worker
-    from app.runloop import RunConfig
+    from app.runs import worker
+    from app.runs.loop import RunConfig
 
     path = tmp_path / "qlap.db"
     log = runlog.RunLog(path)
@@ -158,7 +166,8 @@ def test_a_worker_that_cannot_log_its_failure_leaves_the_reason(tmp_path, monkey
     assert worker.run_worker(spec, None, reason) == "failed"
     assert worker.failure_reason(reason) == (
         "OSError: [Errno 28] No space left on device; the log could not be written either: "
-        "database or disk is full")
+        "database or disk is full"
+    )
 
 
 # --- one process budget ------------------------------------------------------------------------
@@ -187,19 +196,37 @@ def test_runs_and_studies_share_one_process_budget(client, monkeypatch):
         return FakeStudy()
 
     monkeypatch.setattr(studies, "start_process", fake_start)
-    too_big = client.post("/api/studies", json={"agents": 1, "workers": 3, "steps": 1000,
-                                                "evaluate_every": 500, "checkpoint_every": 500})
+    too_big = client.post(
+        "/api/studies",
+        json={
+            "agents": 1,
+            "workers": 3,
+            "steps": 1000,
+            "evaluate_every": 500,
+            "checkpoint_every": 500,
+        },
+    )
     assert too_big.status_code == 429
-    assert too_big.json() == {"detail": "0 of the 2 processes allowed (QLAP_MAX_RUNS) are in use "
-                                        "by runs and studies; this needs 3"}
-    body = {"name": "b", "agents": 1, "workers": 2, "steps": 1000, "evaluate_every": 500,
-            "checkpoint_every": 500}
+    assert too_big.json() == {
+        "detail": "0 of the 2 processes allowed (QLAP_MAX_RUNS) are in use "
+        "by runs and studies; this needs 3"
+    }
+    body = {
+        "name": "b",
+        "agents": 1,
+        "workers": 2,
+        "steps": 1000,
+        "evaluate_every": 500,
+        "checkpoint_every": 500,
+    }
     study = client.post("/api/studies", json=body)
     assert study.status_code == 201, study.text
     run = client.post("/api/runs", json={"steps": 100})
     assert run.status_code == 429
-    assert run.json() == {"detail": "2 of the 2 processes allowed (QLAP_MAX_RUNS) are in use by "
-                                    "runs and studies; this needs 1"}
+    assert run.json() == {
+        "detail": "2 of the 2 processes allowed (QLAP_MAX_RUNS) are in use by "
+        "runs and studies; this needs 1"
+    }
     other = client.post("/api/studies", json={**body, "name": "c", "workers": 1})
     assert other.status_code == 429
     assert started == [(study.json()["id"], 2)]
@@ -227,10 +254,13 @@ def test_a_stopped_run_resumes_in_the_same_row_from_its_checkpoint(client, wait_
     assert (resumed.json()["id"], resumed.json()["status"]) == (run["id"], "created")
     busy = client.post(f"/api/runs/{run['id']}/resume")
     assert busy.status_code == 409
-    assert busy.json()["detail"].endswith("only an interrupted, failed or stopped run can be "
-                                          "resumed")
-    wait_for(lambda: client.get(f"/api/runs/{run['id']}/metrics", params={"since": at}).json(),
-             timeout=60)
+    assert busy.json()["detail"].endswith(
+        "only an interrupted, failed or stopped run can be resumed"
+    )
+    wait_for(
+        lambda: client.get(f"/api/runs/{run['id']}/metrics", params={"since": at}).json(),
+        timeout=60,
+    )
     steps = [row["step"] for row in client.get(f"/api/runs/{run['id']}/metrics").json()]
     assert at in steps and steps == sorted(set(steps)) and steps[-1] > at
     assert client.post(f"/api/runs/{run['id']}/stop").json()["status"] == "stopped"
@@ -249,8 +279,9 @@ def test_what_cannot_be_resumed_is_409(client, app_settings):
     answers = {run_id: client.post(f"/api/runs/{run_id}/resume") for run_id in (bare, agent, done)}
     assert {k: v.status_code for k, v in answers.items()} == {bare: 409, agent: 409, done: 409}
     assert answers[bare].json() == {"detail": f"run {bare} has no checkpoint to resume from"}
-    assert answers[agent].json() == {"detail": f"run {agent} is an agent of study 2; resume the "
-                                               "study"}
+    assert answers[agent].json() == {
+        "detail": f"run {agent} is an agent of study 2; resume the study"
+    }
     assert client.post("/api/runs/999/resume").status_code == 404
 
 
@@ -278,15 +309,19 @@ def test_a_long_replay_goes_out_in_messages_of_100_rows(client, app_settings):
     assert [e["id"] for e in metrics] == ["10000", "20000", "25000"]
     assert [len(json.loads(e["data"])) for e in metrics] == [100, 100, 50]
     assert events[-1]["event"] == "run" and json.loads(events[-1]["data"])["status"] == "finished"
-    chosen = events_of(client.get(f"/api/runs/{run_id}/events",
-                                  params={"since": 24_900, "fields": "step,dbns,step"}).text)
+    chosen = events_of(
+        client.get(
+            f"/api/runs/{run_id}/events", params={"since": 24_900, "fields": "step,dbns,step"}
+        ).text
+    )
     assert json.loads(chosen[0]["data"]) == [{"step": 25_000, "dbns": 250}]
     bad = client.get(f"/api/runs/{run_id}/events", params={"fields": "colour"})
     assert bad.status_code == 422
 
 
 def test_streams_beyond_the_limit_are_429_and_a_closed_one_frees_its_slot(
-        serve_app, app_settings, wait_for):
+    serve_app, app_settings, wait_for
+):
     settings = dataclasses.replace(app_settings, max_streams=2)
     log = runlog.RunLog(settings.db_path)
     run_id = log.create_run({"steps": 10})
@@ -303,8 +338,10 @@ def test_streams_beyond_the_limit_are_429_and_a_closed_one_frees_its_slot(
             assert next(lines[-1]) == "event: run"
         refused = http.get(url)
         assert refused.status_code == 429
-        assert refused.json() == {"detail": "2 live-update streams already open, the most allowed "
-                                            "(QLAP_MAX_STREAMS); poll /metrics?since=STEP instead"}
+        assert refused.json() == {
+            "detail": "2 live-update streams already open, the most allowed "
+            "(QLAP_MAX_STREAMS); poll /metrics?since=STEP instead"
+        }
         assert http.get(f"{base}/api/runs/{run_id}").status_code == 200  # the rest still answers
         assert http.get(f"{base}/api/health").json()["streams"] == 2
     with httpx.Client(timeout=30) as http:
@@ -313,8 +350,7 @@ def test_streams_beyond_the_limit_are_429_and_a_closed_one_frees_its_slot(
             assert stream.status_code == 200
 
 
-def test_a_study_started_elsewhere_counts_in_the_budget_by_its_running_agents(client,
-                                                                              app_settings):
+def test_a_study_started_elsewhere_counts_in_the_budget_by_its_running_agents(client, app_settings):
     log = runlog.RunLog(app_settings.db_path)
     for condition in ("transfer", "non-transfer"):
         agent = log.create_run({"steps": 10}, study_id=9, condition=condition)
@@ -325,5 +361,7 @@ def test_a_study_started_elsewhere_counts_in_the_budget_by_its_running_agents(cl
     assert client.get("/api/health").json()["processes"] == 2
     refused = client.post("/api/runs", json={"steps": 100})
     assert refused.status_code == 429
-    assert refused.json() == {"detail": "2 of the 2 processes allowed (QLAP_MAX_RUNS) are in use "
-                                        "by runs and studies; this needs 1"}
+    assert refused.json() == {
+        "detail": "2 of the 2 processes allowed (QLAP_MAX_RUNS) are in use "
+        "by runs and studies; this needs 1"
+    }

@@ -35,12 +35,21 @@ def big_run(path) -> int:
     """A live run with 2 000 metrics rows of about 6 kB each (a long run's size)."""
     log = runlog.RunLog(path)
     run_id = log.create_run({"steps": 10_000_000})
-    calls = {f"qa(x{i}, {j})": {"explore": i * j, "sub": i + j}
-             for i in range(40) for j in range(3)}
+    calls = {
+        f"qa(x{i}, {j})": {"explore": i * j, "sub": i + j} for i in range(40) for j in range(3)
+    }
     landmarks = {f"v{i}": [0.1 * k for k in range(8)] for i in range(12)}
     for step in range(1, ROWS + 1):
-        log.log_metrics(run_id, {"step": step * 100, "calls": calls, "calls_total": calls,
-                                 "landmarks": landmarks, "dbns": step})
+        log.log_metrics(
+            run_id,
+            {
+                "step": step * 100,
+                "calls": calls,
+                "calls_total": calls,
+                "landmarks": landmarks,
+                "dbns": step,
+            },
+        )
         if step % 200 == 0:
             log.flush()
     log.update_run(run_id, status="running", pid=os.getpid())
@@ -84,8 +93,22 @@ def test_200_streams_leave_the_api_answering_and_memory_flat(tmp_path):
     port = free_port()
     env = {**os.environ, "QLAP_VIEW": "0"}
     server = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--no-run", "--port", str(port),
-         "--db", str(path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        [
+            sys.executable,
+            "-m",
+            "app.cli",
+            "serve",
+            "--no-run",
+            "--port",
+            str(port),
+            "--db",
+            str(path),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )
     base = f"http://127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + 60
@@ -119,9 +142,11 @@ def test_200_streams_leave_the_api_answering_and_memory_flat(tmp_path):
         latencies.sort()
         p95 = latencies[int(0.95 * (len(latencies) - 1))]
         peak = peak_rss_mb(server.pid)
-        print(f"\nstorm: {CLIENTS} clients {counts}; GET /api/runs/{run_id} n={len(latencies)} "
-              f"p50 {latencies[len(latencies) // 2] * 1000:.0f} ms p95 {p95 * 1000:.0f} ms "
-              f"max {latencies[-1] * 1000:.0f} ms; server peak RSS {before:.0f} → {peak:.0f} MB")
+        print(
+            f"\nstorm: {CLIENTS} clients {counts}; GET /api/runs/{run_id} n={len(latencies)} "
+            f"p50 {latencies[len(latencies) // 2] * 1000:.0f} ms p95 {p95 * 1000:.0f} ms "
+            f"max {latencies[-1] * 1000:.0f} ms; server peak RSS {before:.0f} → {peak:.0f} MB"
+        )
         assert set(counts) <= {200, 429} and counts.get(200, 0) >= min(CLIENTS, 32)
         # every poll answered 200 during the storm (checked in poll()); its latency is printed,
         # a measurement and no assertion: on a loaded machine it is the machine's, not the code's

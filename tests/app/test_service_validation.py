@@ -24,14 +24,25 @@ def logged_run(app_settings, rows=2, status=None):
     return run_id
 
 
-@pytest.mark.parametrize("path", [
-    f"/api/runs/{BIG}", f"/api/runs/{BIG}/metrics", f"/api/runs/{BIG}/events",
-    f"/api/runs/{BIG}/dbns", f"/api/runs/{BIG}/export.csv", "/api/runs/0",
-    f"/api/runs/1/metrics?since={BIG}", f"/api/runs/1/metrics?limit={BIG}",
-    f"/api/runs/1/evaluations?since={BIG}", f"/api/runs/1/events?since={BIG}",
-    f"/api/runs?study_id={BIG}", f"/api/runs/1/pairs?consequent=x&min_successes={BIG}",
-    "/api/runs/-1", "/api/runs/1/metrics?since=-2",
-])
+@pytest.mark.parametrize(
+    "path",
+    [
+        f"/api/runs/{BIG}",
+        f"/api/runs/{BIG}/metrics",
+        f"/api/runs/{BIG}/events",
+        f"/api/runs/{BIG}/dbns",
+        f"/api/runs/{BIG}/export.csv",
+        "/api/runs/0",
+        f"/api/runs/1/metrics?since={BIG}",
+        f"/api/runs/1/metrics?limit={BIG}",
+        f"/api/runs/1/evaluations?since={BIG}",
+        f"/api/runs/1/events?since={BIG}",
+        f"/api/runs?study_id={BIG}",
+        f"/api/runs/1/pairs?consequent=x&min_successes={BIG}",
+        "/api/runs/-1",
+        "/api/runs/1/metrics?since=-2",
+    ],
+)
 def test_integers_out_of_range_are_422(client, path):
     response = client.get(path)
     assert response.status_code == 422, response.text
@@ -44,21 +55,29 @@ def test_out_of_range_ids_in_writes_are_422(client):
     assert client.delete(f"/api/runs/{BIG}").status_code == 422
 
 
-@pytest.mark.parametrize(("config", "words"), [
-    ({"steps": True}, "steps: Input should be a valid integer"),
-    ({"seed": False}, "seed: Input should be a valid integer"),
-    ({"steps": "100"}, "steps: Input should be a valid integer"),
-    ({"steps": 100.5}, "steps: Input should be a valid integer"),
-    ({"steps": b"1".decode()}, "steps: Input should be a valid integer"),
-    ({"evaluation_episodes": True}, "evaluation_episodes: Input should be a valid integer"),
-    ({"steps": 100, "reveal_at": 101, "hidden": ["bang"]},
-     "body: Value error, reveal_at (101) must not be beyond steps (100)"),
-    ({"evaluate_every": 2**63}, "evaluate_every: Input should be less than or equal to"),
-    ({"params": {"soon_window": -10}}, "params: Value error, soon_window must be at least 1"),
-    ({"params": {"epsilon": 1.5}}, "params: Value error, epsilon must be in [0, 1], not 1.5"),
-    ({"params": {"min_pair_lift": -1.0}}, "params: Value error, min_pair_lift must be at least 0"),
-    ({"params": {"replay_history": 1}}, "params: Value error, bad value for replay_history"),
-])
+@pytest.mark.parametrize(
+    ("config", "words"),
+    [
+        ({"steps": True}, "steps: Input should be a valid integer"),
+        ({"seed": False}, "seed: Input should be a valid integer"),
+        ({"steps": "100"}, "steps: Input should be a valid integer"),
+        ({"steps": 100.5}, "steps: Input should be a valid integer"),
+        ({"steps": b"1".decode()}, "steps: Input should be a valid integer"),
+        ({"evaluation_episodes": True}, "evaluation_episodes: Input should be a valid integer"),
+        (
+            {"steps": 100, "reveal_at": 101, "hidden": ["bang"]},
+            "body: Value error, reveal_at (101) must not be beyond steps (100)",
+        ),
+        ({"evaluate_every": 2**63}, "evaluate_every: Input should be less than or equal to"),
+        ({"params": {"soon_window": -10}}, "params: Value error, soon_window must be at least 1"),
+        ({"params": {"epsilon": 1.5}}, "params: Value error, epsilon must be in [0, 1], not 1.5"),
+        (
+            {"params": {"min_pair_lift": -1.0}},
+            "params: Value error, min_pair_lift must be at least 0",
+        ),
+        ({"params": {"replay_history": 1}}, "params: Value error, bad value for replay_history"),
+    ],
+)
 def test_wrong_configs_are_422_naming_the_field(client, config, words):
     response = client.post("/api/runs", json=config)
     assert response.status_code == 422
@@ -98,11 +117,19 @@ def test_unknown_study_keys_are_404_without_a_path(client, key):
     assert "/" not in response.json()["detail"] and ".db" not in response.json()["detail"]
 
 
-@pytest.mark.parametrize(("change", "field"), [
-    ({"agents": 10**6}, "agents"), ({"workers": 10**6}, "workers"), ({"agents": True}, "agents"),
-    ({"steps": 2**63}, "steps"), ({"seed": 2**40}, "seed"), ({"episodes": 10**9}, "episodes"),
-    ({"name": ""}, "name"), ({"colour": 1}, "colour"),
-])
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"agents": 10**6}, "agents"),
+        ({"workers": 10**6}, "workers"),
+        ({"agents": True}, "agents"),
+        ({"steps": 2**63}, "steps"),
+        ({"seed": 2**40}, "seed"),
+        ({"episodes": 10**9}, "episodes"),
+        ({"name": ""}, "name"),
+        ({"colour": 1}, "colour"),
+    ],
+)
 def test_study_sizes_are_bounded(client, change, field):
     response = client.post("/api/studies", json={"agents": 1, "workers": 1, **change})
     assert response.status_code == 422
@@ -113,8 +140,9 @@ def test_study_sizes_are_bounded(client, change, field):
 def test_a_strange_last_event_id_falls_back_to_since(client, app_settings):
     run_id = logged_run(app_settings, status="finished")
     for resume in ("³".encode(), b"9" * 40, b"-", b"1e3"):
-        response = client.get(f"/api/runs/{run_id}/events", params={"since": 100},
-                              headers={"Last-Event-ID": resume})
+        response = client.get(
+            f"/api/runs/{run_id}/events", params={"since": 100}, headers={"Last-Event-ID": resume}
+        )
         assert response.status_code == 200
         first = response.text.split("\n\n")[0]
         assert first.startswith("id: 200\nevent: metrics\n")
@@ -139,14 +167,19 @@ def test_a_bug_is_a_500_that_names_no_file(app_settings, monkeypatch):
 def test_the_schema_declares_csv_event_streams_and_error_bodies(client):
     schema = client.get("/openapi.json").json()
     paths = schema["paths"]
-    assert "text/event-stream" in paths["/api/runs/{run_id}/events"]["get"]["responses"]["200"][
-        "content"]
-    assert "text/csv" in paths["/api/runs/{run_id}/export.csv"]["get"]["responses"]["200"][
-        "content"]
-    assert "text/csv" in paths["/api/studies/{key}/agents.csv"]["get"]["responses"]["200"][
-        "content"]
+    assert (
+        "text/event-stream"
+        in paths["/api/runs/{run_id}/events"]["get"]["responses"]["200"]["content"]
+    )
+    assert (
+        "text/csv" in paths["/api/runs/{run_id}/export.csv"]["get"]["responses"]["200"]["content"]
+    )
+    assert (
+        "text/csv" in paths["/api/studies/{key}/agents.csv"]["get"]["responses"]["200"]["content"]
+    )
     create = paths["/api/runs"]["post"]["responses"]
     assert create["422"]["content"]["application/json"]["schema"] == {
-        "$ref": "#/components/schemas/ErrorBody"}
+        "$ref": "#/components/schemas/ErrorBody"
+    }
     assert {"409", "429", "503"} <= set(paths["/api/runs/{run_id}/resume"]["post"]["responses"])
     json.dumps(schema)

@@ -20,11 +20,17 @@ def test_defaults_without_environment():
 
 
 def test_every_variable_is_read():
-    settings = Settings.from_env({
-        "QLAP_DB": "/tmp/x/runs.db", "QLAP_DATA": "/tmp/y", "QLAP_MAX_RUNS": "3",
-        "QLAP_LOG_EVERY": "100", "QLAP_VIEW": "0", "QLAP_VIEW_FPS": "10",
-        "QLAP_STOP_TIMEOUT": "4",
-    })
+    settings = Settings.from_env(
+        {
+            "QLAP_DB": "/tmp/x/runs.db",
+            "QLAP_DATA": "/tmp/y",
+            "QLAP_MAX_RUNS": "3",
+            "QLAP_LOG_EVERY": "100",
+            "QLAP_VIEW": "0",
+            "QLAP_VIEW_FPS": "10",
+            "QLAP_STOP_TIMEOUT": "4",
+        }
+    )
     assert settings.db_path == Path("/tmp/x/runs.db")
     assert settings.data_dir == Path("/tmp/y")
     assert (settings.max_runs, settings.log_every, settings.view) == (3, 100, False)
@@ -38,11 +44,14 @@ def test_checkpoints_go_beside_the_database_by_default():
     assert Settings().with_db("/tmp/z/b.db").checkpoint_root == Path("/tmp/z/checkpoints/b")
 
 
-@pytest.mark.parametrize(("name", "value", "message"), [
-    ("QLAP_MAX_RUNS", "many", "QLAP_MAX_RUNS must be a whole number, not 'many'"),
-    ("QLAP_MAX_RUNS", "0", "QLAP_MAX_RUNS must be at least 1, not 0"),
-    ("QLAP_VIEW", "maybe", "QLAP_VIEW must be 0 or 1, not 'maybe'"),
-])
+@pytest.mark.parametrize(
+    ("name", "value", "message"),
+    [
+        ("QLAP_MAX_RUNS", "many", "QLAP_MAX_RUNS must be a whole number, not 'many'"),
+        ("QLAP_MAX_RUNS", "0", "QLAP_MAX_RUNS must be at least 1, not 0"),
+        ("QLAP_VIEW", "maybe", "QLAP_VIEW must be 0 or 1, not 'maybe'"),
+    ],
+)
 def test_bad_values_name_the_variable(name, value, message):
     with pytest.raises(SettingsError) as error:
         Settings.from_env({name: value})
@@ -53,8 +62,15 @@ def test_every_variable_is_documented_in_the_module_and_the_readme():
     import app.settings as module
 
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
-    for name in ("QLAP_DB", "QLAP_DATA", "QLAP_MAX_RUNS", "QLAP_LOG_EVERY", "QLAP_VIEW",
-                 "QLAP_VIEW_FPS", "QLAP_STOP_TIMEOUT"):
+    for name in (
+        "QLAP_DB",
+        "QLAP_DATA",
+        "QLAP_MAX_RUNS",
+        "QLAP_LOG_EVERY",
+        "QLAP_VIEW",
+        "QLAP_VIEW_FPS",
+        "QLAP_STOP_TIMEOUT",
+    ):
         assert f"``{name}``" in module.__doc__
         assert f"`{name}`" in readme, f"{name} missing from the README"
 
@@ -65,5 +81,8 @@ def test_a_bad_environment_variable_is_a_one_line_command_error(command, monkeyp
 
     monkeypatch.setenv("QLAP_MAX_RUNS", "abc")
     assert main(command) == 2
-    assert capsys.readouterr().err.strip().endswith(
-        "error: QLAP_MAX_RUNS must be a whole number, not 'abc'")
+    assert (
+        capsys.readouterr()
+        .err.strip()
+        .endswith("error: QLAP_MAX_RUNS must be a whole number, not 'abc'")
+    )

@@ -30,13 +30,19 @@ def test_a_study_started_from_the_page_shows_its_figures(server, launch_chromium
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 1600})
             page.goto(f"{server}/static/study.html")
-            for field, value in (("name", "page"), ("agents", "1"), ("steps", "1000"),
-                                 ("evaluate_every", "500"), ("episodes", "2")):
+            for field, value in (
+                ("name", "page"),
+                ("agents", "1"),
+                ("steps", "1000"),
+                ("evaluate_every", "500"),
+                ("episodes", "2"),
+            ):
                 page.fill(f"#study-form [name={field}]", value)
             page.click("#study-form button[type=submit]")
             page.wait_for_function(
                 "document.getElementById('study-status').textContent.startsWith('finished')",
-                timeout=120_000)
+                timeout=120_000,
+            )
             page.wait_for_timeout(2500)  # one more poll draws the final curves
             for key in FIGURES:
                 traces = page.eval_on_selector_all(f"#{key} .scatterlayer .trace", "t => t.length")

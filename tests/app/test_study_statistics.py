@@ -1,4 +1,4 @@
-"""Statistics of a study (app/statistics_report.py): literal values for mean ± s.e., area,
+"""Statistics of a study (app/studies/statistics.py): literal values for mean ± s.e., area,
 Welch's t-test and time to half the final reward (QLAP.md §9)."""
 
 import math
@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from app.statistics_report import (
+from app.studies.statistics import (
     Curve,
     area_under_curve,
     mean_curve,

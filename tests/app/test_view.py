@@ -1,4 +1,4 @@
-"""The viser 3D view (app/view.py): bodies mirrored, frames throttled, offline page."""
+"""The viser 3D view (app/runs/view.py): bodies mirrored, frames throttled, offline page."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import urllib.request
 
 import pytest
 
-from app.view import View, focus_text, wxyz_from_xyzw
+from app.runs.view import View, focus_text, wxyz_from_xyzw
 from sim.world import World
 
 
@@ -61,8 +61,10 @@ def test_block_turns_yellow_on_bang_and_hand_green_in_a_plan(world):
 
 
 def test_focus_text_names_action_and_plan_stack():
-    text = focus_text({"step": 12345, "exploration_action": "bang→1",
-                       "plan_stack": ["bang→1", "x_rl→(0, +∞)"]})
-    assert text == ("**step** 12,345\n\n**exploring** bang→1\n\n"
-                    "**plan stack** bang→1 → x_rl→(0, +∞)")
+    text = focus_text(
+        {"step": 12345, "exploration_action": "bang→1", "plan_stack": ["bang→1", "x_rl→(0, +∞)"]}
+    )
+    assert text == (
+        "**step** 12,345\n\n**exploring** bang→1\n\n**plan stack** bang→1 → x_rl→(0, +∞)"
+    )
     assert "motor babble" in focus_text({})

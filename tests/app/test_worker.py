@@ -1,4 +1,5 @@
-"""Worker processes (app/worker.py) and their manager (app/manager.py): every way a run ends."""
+"""Worker processes (app/runs/worker.py) and their manager (app/runs/manager.py): every way a run
+ends."""
 
 from __future__ import annotations
 
@@ -14,10 +15,10 @@ import pytest
 
 from app import db as runlog
 from app.db import RunLog
-from app.manager import RunManager
-from app.processes import pid_alive
-from app.runloop import RunConfig
-from app.worker import WorkerSpec, start_worker
+from app.runs.loop import RunConfig
+from app.runs.manager import RunManager
+from app.runs.processes import pid_alive
+from app.runs.worker import WorkerSpec, start_worker
 
 LONG = RunConfig(steps=10_000_000, evaluate_every=None)
 
@@ -40,8 +41,15 @@ def run_row(path, run_id):
 def test_stop_event_ends_the_run_with_a_checkpoint_and_a_flushed_log(tmp_path, wait_for):
     path = tmp_path / "qlap.db"
     run_id = new_run(path)
-    spec = WorkerSpec(run_id, str(path), LONG, checkpoint_dir=str(tmp_path / "ck"),
-                      log_every=1000, view=True, parent_pid=os.getpid())
+    spec = WorkerSpec(
+        run_id,
+        str(path),
+        LONG,
+        checkpoint_dir=str(tmp_path / "ck"),
+        log_every=1000,
+        view=True,
+        parent_pid=os.getpid(),
+    )
     process, stop_event, _ = start_worker(spec)
     wait_for(lambda: run_row(path, run_id)["step"] >= 3000)
     running = run_row(path, run_id)
@@ -68,8 +76,16 @@ def test_step_budget_ends_the_run_finished(tmp_path):
     path = tmp_path / "qlap.db"
     config = RunConfig(steps=1500, evaluate_every=None)
     run_id = new_run(path, config)
-    process, _, _ = start_worker(WorkerSpec(run_id, str(path), config, log_every=500, view=False,
-                                         checkpoint_dir=str(tmp_path / "ck")))
+    process, _, _ = start_worker(
+        WorkerSpec(
+            run_id,
+            str(path),
+            config,
+            log_every=500,
+            view=False,
+            checkpoint_dir=str(tmp_path / "ck"),
+        )
+    )
     process.join(60)
     row = run_row(path, run_id)
     assert (row["status"], row["step"], process.exitcode) == ("finished", 1500, 0)
@@ -100,19 +116,26 @@ def cpu_seconds(pid):
 def test_worker_exits_when_its_parent_dies(tmp_path, wait_for, evaluating):
     path = tmp_path / "qlap.db"
     run_id = new_run(path)
-    evaluation = "evaluate_every=200, evaluation_episodes=150" if evaluating else \
-        "evaluate_every=None"
-    parent = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+    evaluation = (
+        "evaluate_every=200, evaluation_episodes=150" if evaluating else "evaluate_every=None"
+    )
+    parent = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            textwrap.dedent(f"""
         import os, time
-        from app.runloop import RunConfig
-        from app.worker import WorkerSpec, start_worker
+        from app.runs.loop import RunConfig
+        from app.runs.worker import WorkerSpec, start_worker
         if __name__ == "__main__":
             spec = WorkerSpec({run_id}, {str(path)!r}, RunConfig(steps=10_000_000,
                               {evaluation}), view=False, parent_pid=os.getpid(),
                               checkpoint_dir={str(tmp_path / "ck")!r})
             process, _, _ = start_worker(spec)
             time.sleep(120)
-    """)])
+    """),
+        ]
+    )
     try:
         wait_for(lambda: run_row(path, run_id)["status"] == "running", timeout=60)
         worker_pid = run_row(path, run_id)["pid"]
@@ -133,16 +156,20 @@ def test_worker_exits_when_its_parent_dies(tmp_path, wait_for, evaluating):
 def test_reader_polling_while_a_worker_writes_sees_no_lock_errors(tmp_path, wait_for):
     path = tmp_path / "qlap.db"
     run_id = new_run(path)
-    process, stop_event, _ = start_worker(WorkerSpec(run_id, str(path), LONG, log_every=50,
-                                                  view=False))
+    process, stop_event, _ = start_worker(
+        WorkerSpec(run_id, str(path), LONG, log_every=50, view=False)
+    )
     reader = sqlite3.connect(str(path), timeout=0)
     counts = []
     try:
         wait_for(lambda: run_row(path, run_id)["status"] == "running", timeout=60)
         deadline = time.monotonic() + 3.0
         while time.monotonic() < deadline:
-            counts.append(reader.execute(
-                "select count(*) from metrics where run_id = ?", [run_id]).fetchone()[0])
+            counts.append(
+                reader.execute(
+                    "select count(*) from metrics where run_id = ?", [run_id]
+                ).fetchone()[0]
+            )
             reader.execute("select * from landmark_changes where run_id = ?", [run_id]).fetchall()
     finally:
         stop_event.set()
@@ -160,7 +187,8 @@ def test_manager_marks_a_killed_worker_failed(app_settings, wait_for):
         os.kill(run_row(app_settings.db_path, run_id)["pid"], signal.SIGKILL)
         wait_for(lambda: run_row(app_settings.db_path, run_id)["status"] == "failed", timeout=5)
         assert run_row(app_settings.db_path, run_id)["error"] == (
-            "the worker process died (exit code -9)")
+            "the worker process died (exit code -9)"
+        )
         assert manager.active() == []
     finally:
         manager.shutdown()
@@ -193,7 +221,7 @@ def test_a_stop_thread_reaping_after_shutdown_leaves_the_closed_log_alone(app_se
     the closed log (it did, and sqlite crashed the process now and then)."""
     from threading import Event as ThreadEvent
 
-    from app.manager import Worker
+    from app.runs.manager import Worker
 
     class Exited:
         exitcode = 1
@@ -227,7 +255,7 @@ class _LoopStandIn:
 
 
 def test_structure_is_taken_only_within_its_share_of_wall_time(tmp_path):
-    from app.worker import STRUCTURE_SHARE, Recorder
+    from app.runs.worker import STRUCTURE_SHARE, Recorder
 
     assert STRUCTURE_SHARE == 0.01
     log = RunLog(tmp_path / "qlap.db")

@@ -25,10 +25,19 @@ def test_names_of_points_intervals_and_infinities():
 
 
 def test_hand_block_actions_are_goals_on_x_rl_x_lr_y_tb():
-    names = ["qa(x_rl, (0.02, +∞))", "qa(y_tb, (-∞, 0.5))", "qa(h_x', (0, +∞))",
-             "qa(x_lr', (0, +∞))", "qa(bang, 1)", "qa(x_lr, 0.1)"]
-    assert hand_block_actions(names) == ["qa(x_lr, 0.1)", "qa(x_rl, (0.02, +∞))",
-                                         "qa(y_tb, (-∞, 0.5))"]
+    names = [
+        "qa(x_rl, (0.02, +∞))",
+        "qa(y_tb, (-∞, 0.5))",
+        "qa(h_x', (0, +∞))",
+        "qa(x_lr', (0, +∞))",
+        "qa(bang, 1)",
+        "qa(x_lr, 0.1)",
+    ]
+    assert hand_block_actions(names) == [
+        "qa(x_lr, 0.1)",
+        "qa(x_rl, (0.02, +∞))",
+        "qa(y_tb, (-∞, 0.5))",
+    ]
     assert is_hand_block_action("qa(x_lr', (0, +∞))", include_directions=True)
     assert not is_hand_block_action("qa(x_lr', (0, +∞))")
 

@@ -26,13 +26,14 @@ LIGHT_OFF = Event("light", 0.0, 0.0)
 
 # The perception layer gates new context variables by evidence; the switch's DBNs need the
 # context `light` within a few scaled-down periods, so the gate is opened here where it exists.
-_OPEN_GATES = {name: 0.0 for name in ("min_context_evidence",)
-               if name in {f.name for f in fields(Params)}}
+_OPEN_GATES = {
+    name: 0.0 for name in ("min_context_evidence",) if name in {f.name for f in fields(Params)}
+}
 FAST = replace(
     Params(),
     learning_period=500,
     babble_only_steps=3000,
-    min_landmark_gain=10.0,             # no context landmarks
+    min_landmark_gain=10.0,  # no context landmarks
     min_event_landmark_probability=1.1,  # no event landmarks
     **_OPEN_GATES,
 )
@@ -246,8 +247,9 @@ def test_same_seed_same_motors_different_seed_different_motors():
     assert not np.array_equal(motors(2), motors(3))
 
 
-def _deterministic_dbn(agent: Agent, antecedent: Event, consequent: Event, successes: int,
-                       trials: int):
+def _deterministic_dbn(
+    agent: Agent, antecedent: Event, consequent: Event, successes: int, trials: int
+):
     """A DBN ⟨∅ : antecedent ⇒ consequent⟩ whose CPT holds the given counts."""
     model = agent.model
     dbn = model._create_dbn(antecedent, consequent, agent.t)
@@ -287,12 +289,16 @@ def test_a_plan_never_reliable_is_deleted_with_its_dbn_and_what_depends_on_it():
     assert upper.id in agent.plans
     motor.restart_context()
     for _ in range(30):  # now qa(x', +)'s only plan never works: rel = 1/32 < 5 %
-        motor.record((), np.zeros(len(agent.model.order), dtype=np.int64),
-                     np.full(len(agent.model.learnable), np.nan), False)
+        motor.record(
+            (),
+            np.zeros(len(agent.model.order), dtype=np.int64),
+            np.full(len(agent.model.learnable), np.nan),
+            False,
+        )
     agent.actions[X_UP].success_rate = 0.2  # not closed
     agent._delete(agent.t)
     assert motor.id not in agent.model.dbns and motor.id not in agent.plans
-    assert X_UP not in agent.actions                            # lost its last plan
+    assert X_UP not in agent.actions  # lost its last plan
     assert upper.id not in agent.plans and upper.id not in agent.model.dbns  # antecedent gone
     assert agent.deletions["unreliable"] == 1 and agent.deletions["cascade"] == 1
 
@@ -306,7 +312,7 @@ def test_min_plan_success_deletes_a_plan_that_rarely_succeeds_and_retires_its_pa
         agent._make_plans(0)
         plan = agent.plans[weak.id]
         for i in range(40):
-            plan.record(i < 2, agent.params)                  # 2 of 40 as a plan: 3/42 < 0.1
+            plan.record(i < 2, agent.params)  # 2 of 40 as a plan: 3/42 < 0.1
         for _ in range(19):
             agent.plans[good.id].record(False, agent.params)  # 19 attempts: not judged yet
         agent._delete(agent.t)
@@ -321,7 +327,7 @@ def test_a_closed_action_deletes_the_other_dbns_predicting_its_event():
     motor = _deterministic_dbn(agent, U_PLUS, X_UP, 19, 20)
     agent._make_plans(0)
     other = _deterministic_dbn(agent, LIGHT_OFF, X_UP, 2, 20)  # predicts x'→+, not a plan
-    agent.actions[X_UP].success_rate = 0.8                     # closed
+    agent.actions[X_UP].success_rate = 0.8  # closed
     agent._delete(agent.t)
     assert other.id not in agent.model.dbns and motor.id in agent.model.dbns
     assert agent.deletions["closed_action"] == 1
@@ -340,7 +346,8 @@ def test_evaluation_on_a_world_whose_bang_is_the_switch():
     class Switch(Line):
         variables = tuple(
             VariableSpec("bang", v.kind, v.low, v.high, v.values) if v.name == "light" else v
-            for v in Line.variables)
+            for v in Line.variables
+        )
 
         def reset(self, seed=None):
             super().reset()
@@ -599,7 +606,8 @@ def test_context_lookahead_starts_q_at_the_value_of_setting_up_the_context_first
     switch_on = agent.actions[Event("s", 1.0, 1.0)]
     setups = agent._setup_values(dbn, off)()
     assert setups[switch_on.goal] == pytest.approx(
-        10 * 0.95**10 * dbn.estimate((1, 1)) * switch_on.success_rate)
+        10 * 0.95**10 * dbn.estimate((1, 1)) * switch_on.success_rate
+    )
     assert setups[Event("w", 0.0, math.inf)] == pytest.approx(10 * 0.95**10 * dbn.estimate((2, 0)))
     assert Event("s", 0.0, 0.0) not in setups  # the switch is already off
     # the plan learned from there: started with the switch off, it rings 9 times in 10,
@@ -607,8 +615,9 @@ def test_context_lookahead_starts_q_at_the_value_of_setting_up_the_context_first
     won, tried = plan.record_by_state[off]
     assert tried > 300 and won / tried > 0.9
     alone = _bell(**gated)
-    [alone_id] = [p for p in alone.action("qa(ring, 1)").plans
-                  if alone.plans[p].antecedent == plan.antecedent]
+    [alone_id] = [
+        p for p in alone.action("qa(ring, 1)").plans if alone.plans[p].antecedent == plan.antecedent
+    ]
     won, tried = alone.plans[alone_id].record_by_state[off]
     assert tried > 100 and won / tried < 0.8
 
@@ -701,8 +710,9 @@ def test_min_plan_lift_keeps_a_context_that_brings_the_effect_anyway_from_making
     made = {}
     for lift in (0.0, 1.5):
         # persistent_contexts off: "in the air" lasts a few steps, so it alone refuses the bang
-        agent = Agent(CHUTE_SPECS, replace(FAST, min_plan_lift=lift, persistent_contexts=False),
-                      seed=0)
+        agent = Agent(
+            CHUTE_SPECS, replace(FAST, min_plan_lift=lift, persistent_contexts=False), seed=0
+        )
         chute(50, agent.model)
         model = agent.model
         values = np.zeros(len(model.order), dtype=np.int64)

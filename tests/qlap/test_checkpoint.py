@@ -47,4 +47,6 @@ def test_latest_checkpoint_by_step_number(tmp_path):
     (tmp_path / "step-99999.json").write_text(json.dumps({"version": 1}))  # no .npz: skipped
     assert latest_checkpoint(tmp_path) == tmp_path / "step-10000"
     assert checkpoint_paths(tmp_path / "step-1.json") == (
-        tmp_path / "step-1.json", tmp_path / "step-1.npz")
+        tmp_path / "step-1.json",
+        tmp_path / "step-1.npz",
+    )

@@ -201,6 +201,8 @@ def test_best_value_is_the_counted_context_value_with_the_highest_rel():
     for _ in range(10):
         dbn.record((0,), np.array([0, 0]), np.zeros(1), True)
     assert dbn.best_value == (0,)  # 16 of 20: rel 17/22 > 9/12
+
+
 def test_choose_context_variable_prefers_the_informative_one():
     counts = np.zeros((1, 3, 2, 2), dtype=np.int64)
     counts[0, 0, :, 0] = [50, 50]  # variable 0: uninformative
@@ -254,8 +256,12 @@ def test_estimate_backs_off_to_the_sub_context_with_enough_trials():
         for k in range(trials):
             dbn.record(cell, np.array([0, 0]), np.zeros(1), k < successes)
 
-    for cell, (successes, trials) in {(0, 0): (9, 10), (0, 1): (1, 4), (1, 0): (0, 12),
-                                      (1, 1): (2, 3)}.items():
+    for cell, (successes, trials) in {
+        (0, 0): (9, 10),
+        (0, 1): (1, 4),
+        (1, 0): (0, 12),
+        (1, 1): (2, 3),
+    }.items():
         fill(cell, successes, trials)
     assert dbn.estimate((0, 0)) == pytest.approx(10 / 12)  # enough trials: its own rel
     # (0, 1): a = 0 has 14 trials (10 successes), b = 1 has 7 (too few): a's rel
@@ -318,8 +324,9 @@ def precursor_world(steps, seed, start=1):
 
 @pytest.mark.parametrize(("causal", "context"), [(0.0, ("f",)), (1.5, ("w",))])
 def test_a_context_whose_reliable_value_brings_the_effect_anyway_is_set_aside(causal, context):
-    model = drive(Model(PRECURSOR_SPECS, Params(causal_contexts=causal)),
-                  precursor_world(4000, seed=3))
+    model = drive(
+        Model(PRECURSOR_SPECS, Params(causal_contexts=causal)), precursor_world(4000, seed=3)
+    )
     dbn = model._create_dbn(MOTOR_UP, LIGHT_ON, 4000)
     drive(model, precursor_world(4000, seed=4, start=4001), start=4001)
     model.grow_contexts(8000)

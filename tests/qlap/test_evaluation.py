@@ -35,8 +35,12 @@ class Drop:
         self.n += 1
         self.steps += 1
         fallen = self.fall_at is not None and self.n >= self.fall_at
-        return {"u_x": motors["u_x"], "u_y": motors["u_y"], "z_f": 0.0 if fallen else 7.0,
-                "bang": float(fallen)}
+        return {
+            "u_x": motors["u_x"],
+            "u_y": motors["u_y"],
+            "z_f": 0.0 if fallen else 7.0,
+            "bang": float(fallen),
+        }
 
     def reveal(self, names):
         pass
@@ -83,8 +87,14 @@ def test_result_is_json_ready_and_reusable_as_baseline():
     data = result.to_dict()
     assert json.loads(json.dumps(data, allow_nan=False)) == data
     assert math.isclose(data["mean_reward"], -0.1)
-    again = evaluate(Agent(Drop.variables, seed=0), world, episodes=2, max_steps=10, seed=3,
-                     baseline=result.baseline)
+    again = evaluate(
+        Agent(Drop.variables, seed=0),
+        world,
+        episodes=2,
+        max_steps=10,
+        seed=3,
+        baseline=result.baseline,
+    )
     assert again.baseline_rewards == result.baseline_rewards
     assert world.steps == 2 * 10  # the second evaluation paid for nothing
 
@@ -132,11 +142,14 @@ def test_one_stroke_episode_ends_once_the_block_has_come_to_rest():
 
 def test_one_stroke_rule_is_reported_and_validated():
     world = Slide(range(5, 9))
-    result = evaluate(Agent(Slide.variables, seed=0), world, episodes=1, seed=1,
-                      end=EndWhenMoved(("e_r",)))
+    result = evaluate(
+        Agent(Slide.variables, seed=0), world, episodes=1, seed=1, end=EndWhenMoved(("e_r",))
+    )
     assert result.episode_end == "moved" and result.steps == (18,)
-    assert evaluate(Agent(Slide.variables, seed=0), Slide(()), episodes=1,
-                    seed=1).episode_end == "task"
+    assert (
+        evaluate(Agent(Slide.variables, seed=0), Slide(()), episodes=1, seed=1).episode_end
+        == "task"
+    )
     with pytest.raises(ValueError, match="rest_steps must be at least 1, not 0"):
         EndWhenMoved(("e_r",), rest_steps=0)
 
@@ -173,8 +186,9 @@ def test_a_frozen_agent_whose_task_cannot_start_babbles_the_baselines_episodes()
     assert alone.sent == baseline_world.sent[40:80]
     # and another policy seed other commands
     other = Logged(None)
-    run_episodes(Babbler(["u_x", "u_y"], Params(), seed=6).__call__, lambda s: None, other,
-                 seeds[:1], 40)
+    run_episodes(
+        Babbler(["u_x", "u_y"], Params(), seed=6).__call__, lambda s: None, other, seeds[:1], 40
+    )
     assert other.sent != baseline_world.sent[:40]
 
 

@@ -112,8 +112,9 @@ def test_babbling_learns_the_motor_dbns():
 def test_direction_contexts_variant_keeps_directions_out_of_contexts():
     contexts = {}
     for allowed in (True, False):
-        model = Model(SPECS, dataclasses.replace(Params(), direction_contexts=allowed,
-                                                 event_landmark_lead=0))
+        model = Model(
+            SPECS, dataclasses.replace(Params(), direction_contexts=allowed, event_landmark_lead=0)
+        )
         run(model, pushing_world(6000, seed=1), period=2000)
         contexts[allowed] = {
             (str(d.antecedent), str(d.consequent)): tuple(d.context) for d in model.dbns.values()
@@ -274,7 +275,8 @@ def test_pair_blockers_name_the_rules_of_section_3_that_keep_a_pair_out():
         for pair in model.pairs.candidates():
             e1, e2 = model.events[pair.antecedent], model.events[unsided(pair.consequent)]
             found[(str(e1), str(e2))] = model.pair_blockers(
-                pair, e1, e2, predicted, closed, counts_first)
+                pair, e1, e2, predicted, closed, counts_first
+            )
         return found
 
     # before the first learning step, the pairs that pass are the DBNs learn_dbns creates
@@ -293,8 +295,11 @@ def test_pair_blockers_name_the_rules_of_section_3_that_keep_a_pair_out():
     # bang→1 soon before x falls back: lift 2.2, but no DBN predicts the bell
     assert found[("bang→1", "x'→−")] == [PAIR_RESTRICTION_1]
     # learn_dbns stops at the counting rules; a closed action on x'→+ blocks its pairs too
-    assert blockers(model, counts_first=True)[("u→(−∞, 0)", "bang→1")] == [PAIR_SUCCESSES,
-                                                                          PAIR_LIFT, PAIR_GAIN]
+    assert blockers(model, counts_first=True)[("u→(−∞, 0)", "bang→1")] == [
+        PAIR_SUCCESSES,
+        PAIR_LIFT,
+        PAIR_GAIN,
+    ]
     up = (Event("u", 0.0, math.inf), Event("x'", 0.0, math.inf))
     model.remove_dbn(model._by_pair[up], retire=True)
     closed = blockers(model, closed=lambda event: event == up[1])

@@ -62,9 +62,9 @@ def test_wait_ends_k_steps_after_the_antecedent_stops_holding():
     frame = PlanFrame(H_PLUS, 7, started=100, deadline=250)
     frame.start_waiting(100)
     assert not frame.wait_over(101, True, params)
-    assert not frame.wait_over(102, False, params)   # lost at 102
+    assert not frame.wait_over(102, False, params)  # lost at 102
     assert not frame.wait_over(111, False, params)
-    assert frame.wait_over(112, False, params)       # 10 = soon_window steps later
+    assert frame.wait_over(112, False, params)  # 10 = soon_window steps later
 
 
 def test_wait_is_capped_at_max_wait():
@@ -91,7 +91,7 @@ def test_plan_record_by_starting_state_and_never_reliable():
         plan.record(False, params, (0,))
     assert not plan.never_reliable(10, 0.05)  # 1/20 is not below 0.05
     plan.record(False, params, (0,))
-    assert plan.never_reliable(10, 0.05)      # 1/21 is
+    assert plan.never_reliable(10, 0.05)  # 1/21 is
     plan.record(True, params, (1,))
     # state (1,) has too few attempts to count, but 1 of 20 over the plan's life is 2/22
     assert not plan.never_reliable(10, 0.05)
@@ -106,20 +106,21 @@ def test_a_plan_that_works_elsewhere_is_not_never_reliable_on_one_value():
     plan = _plan()
     for _ in range(30):
         plan.record(True, params, (1,))
-    plan.reset(("y",))                       # a new context: the record by value starts over
+    plan.reset(("y",))  # a new context: the record by value starts over
     for _ in range(22):
-        plan.record(False, params, (0,))     # 0 of 22 where it cannot work (a reach limit)
+        plan.record(False, params, (0,))  # 0 of 22 where it cannot work (a reach limit)
     assert plan.record_by_state == {(0,): [0, 22]}
     assert (plan.successes, plan.attempts) == (30, 52)
     assert not plan.never_reliable(10, 0.05)  # 31/54 over its life
     for _ in range(600):
         plan.record(False, params, (0,))
-    assert plan.never_reliable(10, 0.05)      # 31/654 < 0.05
+    assert plan.never_reliable(10, 0.05)  # 31/654 < 0.05
 
 
 def test_q_start_takes_setup_values_for_context_subactions_on_first_visit_only():
-    plan = Plan(dbn_id=1, goal=Event("y", 1.0, 1.0), antecedent=Event("u", 0.0, math.inf),
-                context=("s",))
+    plan = Plan(
+        dbn_id=1, goal=Event("y", 1.0, 1.0), antecedent=Event("u", 0.0, math.inf), context=("s",)
+    )
     setup_on = Event("s", 1.0, 1.0)
     calls = []
 

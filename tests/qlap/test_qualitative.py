@@ -100,9 +100,7 @@ def test_direction_dead_band_and_per_variable_override():
 
 
 def test_vectorised_indices_of_a_nominal_variable_are_its_nearest_codes():
-    [bang] = qualitative_variables(
-        VariableSpec("bang", "nominal", 0, 1, (0.0, 1.0)), Params()
-    )
+    [bang] = qualitative_variables(VariableSpec("bang", "nominal", 0, 1, (0.0, 1.0)), Params())
     readings = [0.0, 1.0, 0.2, 0.9]
     assert bang.indices(readings).tolist() == [0, 1, 0, 1] == [bang.index(x) for x in readings]
 

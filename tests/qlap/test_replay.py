@@ -101,8 +101,14 @@ def chute(cycles, model=None):
     model = Model(CHUTE_SPECS, Params()) if model is None else model
     for t in range(1, 40 * cycles + 1):
         phase = (t + 29) % 40  # from phase 30: u's first onset is seen
-        model.sense(t, {"lamp": float(phase == 3), "air": float(20 <= phase <= 24),
-                        "bang": float(phase == 25)})
+        model.sense(
+            t,
+            {
+                "lamp": float(phase == 3),
+                "air": float(20 <= phase <= 24),
+                "bang": float(phase == 25),
+            },
+        )
         model.act(t, {"u": 0.5 if phase in (0, 1) else 0.0})
     return model
 
@@ -125,8 +131,9 @@ def test_spontaneous_rate_is_how_often_the_effect_comes_without_the_cause_nearby
     # phases 15-19 only: 5 of 14
     assert replay.spontaneous_rate(model, falling, (0,), 10) == (251 / 702, 700)
     # the ball is never in the air while the lamp is lit: no rows, rate 1/2
-    both = with_context(model, with_context(model, model._create_dbn(U_UP, BANG, 2000), "air"),
-                        "lamp")
+    both = with_context(
+        model, with_context(model, model._create_dbn(U_UP, BANG, 2000), "air"), "lamp"
+    )
     assert replay.spontaneous_rate(model, both, (1, 1), 10) == (0.5, 0)
     # the lamp never lights without u's onset 3 steps before it
     lamp = model._create_dbn(U_UP, LAMP, 2000)

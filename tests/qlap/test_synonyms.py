@@ -27,8 +27,11 @@ def test_synonyms_move_together_or_against_each_other_at_almost_every_change():
     readings = np.column_stack([x, x + 2.0, -x, other, nudged])
     names = ["x", "shifted", "mirrored", "other", "nudged"]
     found = synonym_pairs(readings, names, [0.01] * 5, agreement=0.95, min_steps=10)
-    assert found == {frozenset(("x", "shifted")), frozenset(("x", "mirrored")),
-                     frozenset(("shifted", "mirrored"))}
+    assert found == {
+        frozenset(("x", "shifted")),
+        frozenset(("x", "mirrored")),
+        frozenset(("shifted", "mirrored")),
+    }
     # a looser agreement takes the nudged copy in too; too few changing steps, nothing
     assert frozenset(("x", "nudged")) in synonym_pairs(readings, names, [0.01] * 5, 0.7, 10)
     assert synonym_pairs(readings[:5], names, [0.01] * 5, 0.95, min_steps=10) == set()
@@ -37,8 +40,9 @@ def test_synonyms_move_together_or_against_each_other_at_almost_every_change():
 def test_unknown_readings_and_a_single_row_give_no_synonyms():
     x = _walk(200)
     unknown = np.full(200, np.nan)
-    assert synonym_pairs(np.column_stack([x, unknown]), ["x", "later"], [0.01] * 2, 0.95,
-                         10) == set()
+    assert (
+        synonym_pairs(np.column_stack([x, unknown]), ["x", "later"], [0.01] * 2, 0.95, 10) == set()
+    )
     assert synonym_pairs(np.zeros((1, 2)), ["a", "b"], [0.01] * 2, 0.95, 1) == set()
 
 

@@ -38,15 +38,24 @@ def find_event(agent, text: str) -> int:
         if wanted in (normalise(str(event)), normalise(action_name(event))):
             return event_id
     variable = text.removeprefix("qa(").replace("->", "→").split("→")[0].split(",")[0].strip()
-    same = sorted({str(table[i]) for i in range(len(table)) if table[i].variable == variable
-                   and agent.model.exists(table[i])})
-    known = f"its events on {variable}: {', '.join(same)}" if same else (
-        f"it has no variable {variable!r}; its variables: " + ", ".join(agent.model.order))
+    same = sorted(
+        {
+            str(table[i])
+            for i in range(len(table))
+            if table[i].variable == variable and agent.model.exists(table[i])
+        }
+    )
+    known = (
+        f"its events on {variable}: {', '.join(same)}"
+        if same
+        else (f"it has no variable {variable!r}; its variables: " + ", ".join(agent.model.order))
+    )
     raise UnknownEventError(f"the agent at step {agent.t} has no event {text!r}; {known}")
 
 
-def judge(agent, consequent: int | None, antecedent: int | None,
-          min_successes: int = 1) -> list[dict[str, Any]]:
+def judge(
+    agent, consequent: int | None, antecedent: int | None, min_successes: int = 1
+) -> list[dict[str, Any]]:
     """Every pair in the agent's statistics with that consequent and/or antecedent, with its
     counts, the rules that block it and a verdict in words, most probable first."""
     from qlap.model import PAIR_EXISTS, PAIR_RESTRICTION_1
@@ -68,20 +77,26 @@ def judge(agent, consequent: int | None, antecedent: int | None,
         row: dict[str, Any] = {
             "antecedent": str(e1),
             "consequent": str(e2),
-            "side": None if pair.consequent >= 0 else (
-                "from above" if (-pair.consequent - 1) % 2 else "from below"),
+            "side": None
+            if pair.consequent >= 0
+            else ("from above" if (-pair.consequent - 1) % 2 else "from below"),
             "n_antecedent": pair.antecedent_count,
             "n_pair": pair.successes,
             "probability": round(pair.probability, 4),
             "base_probability": round(pair.base_probability, 5),
             "lift": round(pair.probability / pair.base_probability, 2)
-            if pair.base_probability > 0 else None,
+            if pair.base_probability > 0
+            else None,
             "blockers": blockers,
         }
         if PAIR_EXISTS in blockers:
             dbn = model.dbn_for(e1, e2)
-            row["dbn"] = {"id": dbn.id, "text": str(dbn), "brel": round(float(dbn.brel), 3),
-                          "plan": dbn.id in agent.plans}
+            row["dbn"] = {
+                "id": dbn.id,
+                "text": str(dbn),
+                "brel": round(float(dbn.brel), 3),
+                "plan": dbn.id in agent.plans,
+            }
         if PAIR_RESTRICTION_1 in blockers:
             row["predictor"] = _best_predictor(model, e1)
         row["verdict"] = verdict(row)
@@ -90,8 +105,13 @@ def judge(agent, consequent: int | None, antecedent: int | None,
     return rows
 
 
-def report(agent, consequent: str | None = None, antecedent: str | None = None,
-           top: int = 25, min_successes: int = 1) -> dict[str, Any]:
+def report(
+    agent,
+    consequent: str | None = None,
+    antecedent: str | None = None,
+    top: int = 25,
+    min_successes: int = 1,
+) -> dict[str, Any]:
     """The JSON answer: the agent's step, the rules' thresholds, the ``top`` pairs."""
     consequent, antecedent = consequent or None, antecedent or None  # "" as not given
     if consequent is None and antecedent is None:
@@ -127,10 +147,16 @@ def _find(agent, text: str | None, role: str) -> int | None:
 
 def _best_predictor(model, event) -> dict | None:
     """The most reliable DBN whose consequent is ``event`` (restriction 1 needs brel > 0.75)."""
-    best = max((d for d in model.dbns.values() if d.consequent == event),
-               key=lambda d: (float(d.brel), -d.id), default=None)
-    return None if best is None else {"id": best.id, "text": str(best),
-                                      "brel": round(float(best.brel), 3)}
+    best = max(
+        (d for d in model.dbns.values() if d.consequent == event),
+        key=lambda d: (float(d.brel), -d.id),
+        default=None,
+    )
+    return (
+        None
+        if best is None
+        else {"id": best.id, "text": str(best), "brel": round(float(best.brel), 3)}
+    )
 
 
 def verdict(row: dict[str, Any]) -> str:
@@ -142,14 +168,21 @@ def verdict(row: dict[str, Any]) -> str:
     if PAIR_EXISTS in row["blockers"]:  # the other rules judge new pairs only
         dbn = row["dbn"]
         return f"the DBN exists: {dbn['text']} brel {dbn['brel']:.2f}" + (
-            ", a plan" if dbn["plan"] else "")
+            ", a plan" if dbn["plan"] else ""
+        )
     parts = []
     for blocker in row["blockers"]:
         if blocker == PAIR_RESTRICTION_1:
             best = row["predictor"]
-            parts.append("restriction 1: " + (
-                f"best DBN predicting {row['antecedent']}: {best['text']} brel {best['brel']:.2f}"
-                if best else f"no DBN predicts {row['antecedent']}"))
+            parts.append(
+                "restriction 1: "
+                + (
+                    f"best DBN predicting {row['antecedent']}: {best['text']} "
+                    f"brel {best['brel']:.2f}"
+                    if best
+                    else f"no DBN predicts {row['antecedent']}"
+                )
+            )
         else:
             parts.append(blocker)
     return "; ".join(parts)

@@ -1,7 +1,7 @@
 """The worker process: one run, one world, one agent (DESIGN.md, "Runs").
 
 :func:`run_worker` is the target of a spawned process and works for any
-:class:`app.runloop.RunConfig`.  It builds the world and the agent inside itself, runs the
+:class:`app.runs.loop.RunConfig`.  It builds the world and the agent inside itself, runs the
 loop, and writes the log through :class:`app.db.RunLog`.  It exits when the stop event is set
 (status ``stopped``, after a final checkpoint and a flush), when the step budget is spent
 (``finished``), or when its parent dies (``interrupted``); an exception marks the run
@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from app.db import RunLog
-from app.runloop import RunConfig, RunLoop
+from app.runs.loop import RunConfig, RunLoop
 
 WATCH_EVERY = 0.1
 """Seconds between looks at the stop event and the parent (cheap, but not free per step)."""
@@ -129,13 +129,11 @@ class Recorder:
             if status != previous:
                 self.log.log_action_change(self.run_id, step, name, status, previous)
         for name in set(self.action_status) - set(now):
-            self.log.log_action_change(self.run_id, step, name, "deleted",
-                                       self.action_status[name])
+            self.log.log_action_change(self.run_id, step, name, "deleted", self.action_status[name])
         self.action_status = now
 
 
-def run_worker(spec: WorkerSpec, stop_event: Event | None = None,
-               reason: Any = None) -> str:
+def run_worker(spec: WorkerSpec, stop_event: Event | None = None, reason: Any = None) -> str:
     """Run one run to its end and return its final status (the target of a spawned process).
 
     A crash is logged as the run's ``failed`` status with a one-line reason (the traceback goes
@@ -185,7 +183,7 @@ def _put_reason(reason: Any, text: str) -> None:
 def _open_view(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> Any:
     if not spec.view:
         return None
-    from app.view import View
+    from app.runs.view import View
 
     view = View(loop.world, fps=spec.view_fps)
     log.update_run(spec.run_id, viser_port=view.port)
@@ -289,8 +287,11 @@ def _describe(error: BaseException) -> str:
 
 
 def _close(view: Any, loop: Any, log: RunLog | None) -> None:
-    for closer in (getattr(view, "close", None), getattr(loop, "close", None),
-                   getattr(log, "close", None)):
+    for closer in (
+        getattr(view, "close", None),
+        getattr(loop, "close", None),
+        getattr(log, "close", None),
+    ):
         if closer is not None:
             try:
                 closer()
@@ -318,7 +319,9 @@ def start_worker(
     stop_event = context.Event()
     reason = context.Array("c", REASON_BYTES, lock=False)
     process = context.Process(
-        target=worker_main, args=(spec, stop_event, reason), name=f"qlap-run-{spec.run_id}",
+        target=worker_main,
+        args=(spec, stop_event, reason),
+        name=f"qlap-run-{spec.run_id}",
         daemon=True,
     )
     process.start()

@@ -14,8 +14,8 @@ how fast the metrics endpoint answers on a long run.
    HTTP through uvicorn on a run with ``--long-steps`` steps logged (a real run, logged every
    ``--log-every`` steps), ``--requests`` times each: median and 95th percentile.
 
-    python scripts/bench_dashboard.py                      # the README's numbers
-    python scripts/bench_dashboard.py --steps 5000 --long-steps 20000 --requests 50   # quick
+    python app/bench/dashboard.py                      # the README's numbers
+    python app/bench/dashboard.py --steps 5000 --long-steps 20000 --requests 50   # quick
 """
 
 from __future__ import annotations
@@ -36,10 +36,10 @@ from websockets.sync.client import connect as ws_connect
 from app import db as runlog
 from app.db import RunLog
 from app.main import create_app
-from app.runloop import RunConfig, RunLoop
+from app.runs.loop import RunConfig, RunLoop
+from app.runs.view import free_port
+from app.runs.worker import WorkerSpec, run_worker
 from app.settings import Settings
-from app.view import free_port
-from app.worker import WorkerSpec, run_worker
 
 
 def headless(config: RunConfig) -> dict:
@@ -52,8 +52,10 @@ def headless(config: RunConfig) -> dict:
         wall = time.perf_counter() - started
     finally:
         loop.close()
-    return {"steps_per_second": config.steps / wall,
-            "steps_per_cpu_second": config.steps / (time.process_time() - cpu)}
+    return {
+        "steps_per_second": config.steps / wall,
+        "steps_per_cpu_second": config.steps / (time.process_time() - cpu),
+    }
 
 
 def worker(config: RunConfig, folder: Path, log_every: int, view: bool) -> dict:
@@ -73,9 +75,12 @@ def worker(config: RunConfig, folder: Path, log_every: int, view: bool) -> dict:
     frames = client.stop() if client else 0
     assert status == "finished", row["error"]
     seconds = row["finished_at"] - row["started_at"]
-    return {"steps_per_second": config.steps / seconds,
-            "steps_per_cpu_second": config.steps / cpu, "view_messages": frames,
-            "view_messages_per_second": frames / seconds if view else None}
+    return {
+        "steps_per_second": config.steps / seconds,
+        "steps_per_cpu_second": config.steps / cpu,
+        "view_messages": frames,
+        "view_messages_per_second": frames / seconds if view else None,
+    }
 
 
 class _ViewClient:
@@ -96,8 +101,9 @@ class _ViewClient:
             time.sleep(0.01)
         if port is None:
             return
-        with ws_connect(f"ws://127.0.0.1:{port}",
-                        subprotocols=[f"viser-v{viser.__version__}"]) as socket:
+        with ws_connect(
+            f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"]
+        ) as socket:
             while not self._stop.is_set():
                 try:
                     socket.recv(timeout=0.2)
@@ -121,13 +127,16 @@ def metrics_latency(folder: Path, long_steps: int, log_every: int, requests: int
     run_id = log.create_run(config.to_dict())
     log.close()
     started = time.perf_counter()
-    assert run_worker(WorkerSpec(run_id, str(path), config, log_every=log_every,
-                                 view=False)) == "finished"
+    assert (
+        run_worker(WorkerSpec(run_id, str(path), config, log_every=log_every, view=False))
+        == "finished"
+    )
     run_seconds = time.perf_counter() - started
     settings = Settings(db_path=path, data_dir=folder, view=False)
     port = free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port,
-                                           log_level="warning"))
+    server = uvicorn.Server(
+        uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning")
+    )
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     while not server.started:
@@ -136,8 +145,10 @@ def metrics_latency(folder: Path, long_steps: int, log_every: int, requests: int
         with httpx.Client(base_url=f"http://127.0.0.1:{port}") as client:
             rows = client.get(f"/api/runs/{run_id}/metrics").json()
             since = rows[-11]["step"] if len(rows) > 10 else -1
-            fields = ("step,dbns,actions_open,actions_full,actions_closed,landmarks,calls,"
-                      "bang_action,bang_calls,steps_per_second")
+            fields = (
+                "step,dbns,actions_open,actions_full,actions_closed,landmarks,calls,"
+                "bang_action,bang_calls,steps_per_second"
+            )
             full = _timed(client, f"/api/runs/{run_id}/metrics", requests)
             dashboard = _timed(client, f"/api/runs/{run_id}/metrics?fields={fields}", requests)
             tail = _timed(client, f"/api/runs/{run_id}/metrics?since={since}", requests)
@@ -145,9 +156,15 @@ def metrics_latency(folder: Path, long_steps: int, log_every: int, requests: int
     finally:
         server.should_exit = True
         thread.join(10)
-    return {"steps_logged": long_steps, "rows": len(rows), "response_bytes": size,
-            "run_seconds": run_seconds, "all_rows_ms": full,
-            "all_rows_dashboard_fields_ms": dashboard, "last_10_rows_ms": tail}
+    return {
+        "steps_logged": long_steps,
+        "rows": len(rows),
+        "response_bytes": size,
+        "run_seconds": run_seconds,
+        "all_rows_ms": full,
+        "all_rows_dashboard_fields_ms": dashboard,
+        "last_10_rows_ms": tail,
+    }
 
 
 def _timed(client: httpx.Client, url: str, requests: int) -> dict:
@@ -158,11 +175,14 @@ def _timed(client: httpx.Client, url: str, requests: int) -> dict:
         times.append((time.perf_counter() - started) * 1000)
         assert response.status_code == 200
     times.sort()
-    return {"median": statistics.median(times), "p95": times[int(0.95 * (len(times) - 1))],
-            "max": times[-1]}
+    return {
+        "median": statistics.median(times),
+        "p95": times[int(0.95 * (len(times) - 1))],
+        "max": times[-1],
+    }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=30_000)
     parser.add_argument("--repeats", type=int, default=3)
@@ -171,9 +191,8 @@ def main() -> None:
     parser.add_argument("--requests", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--skip-latency", action="store_true")
-    args = parser.parse_args()
-    config = RunConfig(seed=args.seed, steps=args.steps, evaluate_every=None,
-                       checkpoint_every=None)
+    args = parser.parse_args(argv)
+    config = RunConfig(seed=args.seed, steps=args.steps, evaluate_every=None, checkpoint_every=None)
     results: dict = {"steps": args.steps, "headless": [], "logged": [], "watched": []}
     with tempfile.TemporaryDirectory() as folder:
         for _ in range(args.repeats):
@@ -183,9 +202,11 @@ def main() -> None:
             print(json.dumps({k: v[-1] for k, v in results.items() if k != "steps"}), flush=True)
         summary = _summary(results)
         if not args.skip_latency:
-            summary["metrics_endpoint"] = metrics_latency(Path(folder), args.long_steps,
-                                                          args.log_every, args.requests)
+            summary["metrics_endpoint"] = metrics_latency(
+                Path(folder), args.long_steps, args.log_every, args.requests
+            )
     print(json.dumps(summary, indent=2))
+    return 0
 
 
 def _summary(results: dict) -> dict:
@@ -198,10 +219,11 @@ def _summary(results: dict) -> dict:
             summary[f"{kind}_{measure}"] = value
             summary[f"{kind}_vs_headless_percent_{measure}"] = 100 * (value / base - 1)
     summary["view_messages_per_second"] = statistics.median(
-        r["view_messages_per_second"] for r in results["watched"])
+        r["view_messages_per_second"] for r in results["watched"]
+    )
     summary["runs"] = results
     return summary
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -1,7 +1,7 @@
 """The paper's experiment: *transfer* vs *non-transfer*, N agents each (QLAP.md §9; the paper's
 Section IV.C; DESIGN.md, "Experiment").
 
-A study is a :class:`StudyConfig`; each of its agents is one :class:`app.runloop.RunLoop` run with
+A study is a :class:`StudyConfig`; each of its agents is one :class:`app.runs.loop.RunLoop` run with
 a seed derived from the study's seed, executed on a local process pool (default) or on Ray.
 Every run writes into the SQLite log as part of the study, checkpoints as it goes, and a study
 run again (same name) picks up each unfinished agent from its last checkpoint.
@@ -10,7 +10,6 @@ run again (same name) picks up each unfinished agent from its last checkpoint.
 from __future__ import annotations
 
 import concurrent.futures
-import dataclasses
 import math
 import multiprocessing
 import os
@@ -19,126 +18,23 @@ import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-import numpy as np
-
-from app.processes import pid_alive
-from qlap.params import Params
-
-CONDITIONS = ("transfer", "non-transfer")
-"""The paper's two conditions, in this fixed order (it decides the seed streams)."""
-TASK_VARIABLES = ("bang", "z_f")
-"""Hidden from the transfer condition during its first phase [paper]."""
-BACKENDS = ("process", "ray")
-
-
-class StudyError(ValueError):
-    """A study that cannot be run as asked (bad config, name clash, missing backend)."""
-
-
-@dataclass(frozen=True)
-class StudyConfig:
-    """What defines a study's numbers; how it is executed (workers, backend) is not part of it."""
-
-    agents: int = 20
-    """Agents per condition [paper: 20]."""
-    steps: int = 150_000
-    """Steps of each phase [paper: 150 000]; the transfer condition runs two phases."""
-    conditions: tuple[str, ...] = CONDITIONS
-    """Which of :data:`CONDITIONS` to run."""
-    evaluate_every: int = 10_000
-    """Steps between evaluations [paper: 10 000]; also the reporting interval of Figs. 4–6."""
-    episodes: int = 100
-    """Episodes per evaluation [paper: 100]."""
-    seed: int = 0
-    """The study's seed; every agent's seed is derived from it (:func:`agent_seed`)."""
-    checkpoint_every: int = 10_000
-    """Steps between agent checkpoints (what an interrupted study resumes from)."""
-    params: Params = field(default_factory=Params)
-    """QLAP's parameters, the same for every agent."""
-    episode_end: str = "task"
-    """When an evaluation episode ends (:attr:`app.runloop.RunConfig.episode_end`)."""
-
-    def __post_init__(self) -> None:
-        check_config(self)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready."""
-        data = dataclasses.asdict(self)
-        data["conditions"] = list(self.conditions)
-        data["params"] = self.params.to_dict()
-        return data
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> StudyConfig:
-        """Rebuild from :meth:`to_dict`."""
-        values = dict(data)
-        values["conditions"] = tuple(values.get("conditions", CONDITIONS))
-        values["params"] = Params.from_dict(values.get("params", {}))
-        return cls(**values)
-
-    def default_name(self) -> str:
-        """A name that identifies the config's size and seed, e.g. ``study-6x150000-seed0``."""
-        return f"study-{self.agents}x{self.steps}-seed{self.seed}"
-
-
-def check_config(config: StudyConfig) -> None:
-    """Raise :class:`StudyError` naming the first bad field."""
-    unknown = [c for c in config.conditions if c not in CONDITIONS]
-    if unknown or not config.conditions:
-        raise StudyError(f"conditions must be among {', '.join(CONDITIONS)}, not {unknown}")
-    for name in ("agents", "steps", "evaluate_every", "episodes", "checkpoint_every"):
-        if getattr(config, name) < 1:
-            raise StudyError(f"{name} must be at least 1, not {getattr(config, name)}")
-    if config.episode_end not in ("task", "moved"):
-        raise StudyError(f"episode_end must be task or moved, not {config.episode_end!r}")
-    if config.steps % config.evaluate_every:
-        raise StudyError("steps must be a multiple of evaluate_every")
-
-
-def agent_seed(study_seed: int, condition: str, index: int) -> int:
-    """The seed of agent ``index`` of ``condition``: its own stream of the study's seed sequence."""
-    key = (CONDITIONS.index(condition), index)
-    return int(np.random.SeedSequence(study_seed, spawn_key=key).generate_state(1)[0])
-
-
-def paired_evaluation_seed(study_seed: int, index: int) -> int:
-    """The evaluation seed base of agent ``index`` in *both* conditions: the transfer and the
-    non-transfer agent ``index`` are evaluated on the same episodes, so their babbling baselines
-    are equal and Fig. 3 compares like with like."""
-    key = (len(CONDITIONS), index)
-    return int(np.random.SeedSequence(study_seed, spawn_key=key).generate_state(1)[0])
-
-
-def phase_offset(config: StudyConfig, condition: str) -> int:
-    """The step at which a condition's curves start: the transfer condition's second phase."""
-    return config.steps if condition == "transfer" else 0
-
-
-def run_config(config: StudyConfig, condition: str, index: int):
-    """The :class:`app.runloop.RunConfig` of one agent (the paper's Section IV.C)."""
-    from app.runloop import RunConfig
-
-    common = dict(
-        seed=agent_seed(config.seed, condition, index),
-        evaluate_every=config.evaluate_every,
-        evaluation_episodes=config.episodes,
-        checkpoint_every=config.checkpoint_every,
-        params=config.params,
-        reset_at_checkpoint=True,
-        evaluation_seed_base=paired_evaluation_seed(config.seed, index),
-        episode_end=config.episode_end,
-    )
-    if condition == "non-transfer":
-        return RunConfig(steps=config.steps, hidden=(), **common)
-    # Evaluating the first phase is pointless: the agent has no bang variable yet.
-    return RunConfig(
-        steps=2 * config.steps, hidden=TASK_VARIABLES, reveal_at=config.steps,
-        evaluate_after=config.steps, **common,
-    )
+from app.runs.processes import pid_alive
+from app.studies import study
+from app.studies.study import (  # noqa: F401  (the study's config, re-exported)
+    BACKENDS,
+    CONDITIONS,
+    TASK_VARIABLES,
+    StudyConfig,
+    StudyError,
+    agent_seed,
+    check_config,
+    paired_evaluation_seed,
+    phase_offset,
+    run_config,
+)
 
 
 @dataclass(frozen=True)
@@ -167,8 +63,17 @@ def tasks_of(
 ) -> list[AgentTask]:
     """One task per agent per condition, conditions interleaved so both progress together."""
     return [
-        AgentTask(str(settings.db_path), str(settings.checkpoint_root), study_id, name,
-                  condition, index, config, settings.log_every, keep_checkpoints)
+        AgentTask(
+            str(settings.db_path),
+            str(settings.checkpoint_root),
+            study_id,
+            name,
+            condition,
+            index,
+            config,
+            settings.log_every,
+            keep_checkpoints,
+        )
         for index in range(config.agents)
         for condition in config.conditions
     ]
@@ -180,7 +85,6 @@ def tasks_of(
 def open_study(db_path: str | Path, config: StudyConfig, name: str | None = None):
     """The study called ``name`` (default :meth:`StudyConfig.default_name`): created when new,
     found when it exists with the same config (to be resumed); :class:`StudyError` otherwise."""
-    from app import study
 
     name = name or config.default_name()
     try:
@@ -190,7 +94,8 @@ def open_study(db_path: str | Path, config: StudyConfig, name: str | None = None
     if StudyConfig.from_dict(record.config) != config:
         raise StudyError(
             f"study {name!r} exists with another config; resume it with --resume {record.id} "
-            "or choose another --name")
+            "or choose another --name"
+        )
     running = record.status == "running" and record.pid and record.pid != os.getpid()
     if running and pid_alive(record.pid):
         raise StudyError(f"study {name!r} is already running (pid {record.pid})")
@@ -198,12 +103,15 @@ def open_study(db_path: str | Path, config: StudyConfig, name: str | None = None
 
 
 def run_study(
-    record, settings, workers: int, backend: str = "process",
-    on_poll: Callable[[], None] = lambda: None, ray_address: str | None = None,
+    record,
+    settings,
+    workers: int,
+    backend: str = "process",
+    on_poll: Callable[[], None] = lambda: None,
+    ray_address: str | None = None,
     keep_checkpoints: int = 1,
 ) -> list[dict]:
     """Run (or resume) every agent of the study ``record``; its status follows in the log."""
-    from app import study
 
     config = StudyConfig.from_dict(record.config)
     study.set_status(settings.db_path, record.id, "running")
@@ -212,8 +120,12 @@ def run_study(
         outcomes = run_tasks(tasks, workers, backend, on_poll, ray_address)
     except BaseException as error:
         interrupted = isinstance(error, KeyboardInterrupt | SystemExit)
-        study.set_status(settings.db_path, record.id, "interrupted" if interrupted else "failed",
-                         error=None if interrupted else f"{type(error).__name__}: {error}")
+        study.set_status(
+            settings.db_path,
+            record.id,
+            "interrupted" if interrupted else "failed",
+            error=None if interrupted else f"{type(error).__name__}: {error}",
+        )
         raise
     study.set_status(settings.db_path, record.id, outcome_status(outcomes))
     return outcomes
@@ -252,8 +164,10 @@ def _run_on_processes(
     context = multiprocessing.get_context("spawn")
     stop = context.Event()
     pool = concurrent.futures.ProcessPoolExecutor(
-        max_workers=max(1, min(workers, len(tasks))), mp_context=context,
-        initializer=_init_worker, initargs=(stop, os.getpid()),
+        max_workers=max(1, min(workers, len(tasks))),
+        mp_context=context,
+        initializer=_init_worker,
+        initargs=(stop, os.getpid()),
     )
     futures = [pool.submit(run_agent, task) for task in tasks]
     try:
@@ -285,8 +199,12 @@ def _run_on_ray(
         raise StudyError("the ray backend needs Ray: pip install 'qlap[ray]'") from None
     started_here = not ray.is_initialized()
     if started_here:
-        ray.init(address=address, num_cpus=None if address else workers,
-                 include_dashboard=False, log_to_driver=False)
+        ray.init(
+            address=address,
+            num_cpus=None if address else workers,
+            include_dashboard=False,
+            log_to_driver=False,
+        )
     remote = ray.remote(num_cpus=1, max_retries=0)(run_agent)
     try:
         refs = [remote.remote(task) for task in tasks]
@@ -345,8 +263,13 @@ def run_agent(task: AgentTask) -> dict:
     from app import db
 
     if _abandoned():
-        return {"run_id": None, "condition": task.condition, "index": task.index,
-                "status": "interrupted", "step": None}
+        return {
+            "run_id": None,
+            "condition": task.condition,
+            "index": task.index,
+            "status": "interrupted",
+            "step": None,
+        }
     _BUSY.set()
     log = db.RunLog(task.db_path)
     run_id = None
@@ -367,8 +290,8 @@ def run_agent(task: AgentTask) -> dict:
 
 def _resume_and_drive(log, run_id: int, task: AgentTask) -> str:
     """Build the loop from the run's latest checkpoint (if any), run it; its final status."""
-    from app.runloop import RunLoop
-    from app.worker import Watch
+    from app.runs.loop import RunLoop
+    from app.runs.worker import Watch
 
     checkpoint_dir = Path(task.checkpoint_root) / f"run-{run_id}"
     config = run_config(task.config, task.condition, task.index)
@@ -384,11 +307,13 @@ def _resume_and_drive(log, run_id: int, task: AgentTask) -> str:
 
         if loop.t > 0:
             on_progress(loop.snapshot())
-        loop.run(should_stop=Watch(_STOP, _PARENT), on_progress=on_progress,
-                 progress_every=math.gcd(task.log_every, task.config.evaluate_every),
-                 on_evaluation=lambda step, result: log.log_evaluation(run_id, step, result),
-                 on_checkpoint=lambda path: prune_checkpoints(checkpoint_dir,
-                                                              task.keep_checkpoints))
+        loop.run(
+            should_stop=Watch(_STOP, _PARENT),
+            on_progress=on_progress,
+            progress_every=math.gcd(task.log_every, task.config.evaluate_every),
+            on_evaluation=lambda step, result: log.log_evaluation(run_id, step, result),
+            on_checkpoint=lambda path: prune_checkpoints(checkpoint_dir, task.keep_checkpoints),
+        )
         status = "finished" if loop.t >= config.steps else "interrupted"
         log.update_run(run_id, step=loop.t)
         log.set_status(run_id, status)
@@ -403,14 +328,22 @@ def _describe(error: BaseException) -> str:
 
 
 def _find_or_create_run(log, task: AgentTask) -> tuple[int, str]:
-    rows = list(log.db.query(
-        "select id, status from runs where study_id = ? and name = ?",
-        [task.study_id, task.run_name]))
+    rows = list(
+        log.db.query(
+            "select id, status from runs where study_id = ? and name = ?",
+            [task.study_id, task.run_name],
+        )
+    )
     if rows:
         return int(rows[0]["id"]), rows[0]["status"]
     config = run_config(task.config, task.condition, task.index)
-    run_id = log.create_run(config.to_dict(), name=task.run_name, study_id=task.study_id,
-                            condition=task.condition, steps=config.steps)
+    run_id = log.create_run(
+        config.to_dict(),
+        name=task.run_name,
+        study_id=task.study_id,
+        condition=task.condition,
+        steps=config.steps,
+    )
     return run_id, "created"
 
 
@@ -419,8 +352,11 @@ def prune_checkpoints(directory: Path, keep: int) -> list[Path]:
     ``directory``; ``keep=0`` deletes none.  A resume needs only the newest."""
     if keep < 1:
         return []
-    steps = sorted(int(p.stem.split("-", 1)[1]) for p in directory.glob("step-*.json")
-                   if p.stem.split("-", 1)[1].isdigit())
+    steps = sorted(
+        int(p.stem.split("-", 1)[1])
+        for p in directory.glob("step-*.json")
+        if p.stem.split("-", 1)[1].isdigit()
+    )
     removed = []
     for step in steps[:-keep]:
         for suffix in (".json", ".npz"):
@@ -446,8 +382,13 @@ def _run_step(log, run_id: int) -> int:
 
 
 def _outcome(run_id: int, task: AgentTask, status: str, step: int) -> dict:
-    return {"run_id": run_id, "condition": task.condition, "index": task.index,
-            "status": status, "step": step}
+    return {
+        "run_id": run_id,
+        "condition": task.condition,
+        "index": task.index,
+        "status": status,
+        "step": step,
+    }
 
 
 def wall_time_per_agent_step(started: float, agent_steps: int) -> float:

@@ -217,8 +217,11 @@ class RunLoop:
         self.reading = self.world.step(motors)
         if self.config.reveal_at is not None and t == self.config.reveal_at:
             self.agent.reveal(self.world.variables)
-        if (self.config.evaluate_every and t % self.config.evaluate_every == 0
-                and t > self.config.evaluate_after):
+        if (
+            self.config.evaluate_every
+            and t % self.config.evaluate_every == 0
+            and t > self.config.evaluate_after
+        ):
             self.evaluate()
         if self.config.checkpoint_every and t % self.config.checkpoint_every == 0:
             self.checkpoint()
@@ -293,7 +296,9 @@ class RunLoop:
             "t": self.t,
             "config": self.config.to_dict(),
             "evaluations": self.evaluations,
-            "baseline": None if self.baseline is None else {
+            "baseline": None
+            if self.baseline is None
+            else {
                 "rewards": list(self.baseline.rewards),
                 "steps": list(self.baseline.steps),
                 "successes": self.baseline.successes,
@@ -352,6 +357,13 @@ class RunLoop:
 
 
 def _short(evaluation: Mapping[str, Any]) -> dict:
-    keys = ("step", "mean_reward", "stderr", "success_rate", "baseline_mean_reward",
-            "baseline_stderr", "has_task_action")
+    keys = (
+        "step",
+        "mean_reward",
+        "stderr",
+        "success_rate",
+        "baseline_mean_reward",
+        "baseline_stderr",
+        "has_task_action",
+    )
     return {k: evaluation[k] for k in keys}

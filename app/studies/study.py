@@ -9,7 +9,7 @@ find, list, and record the study's status and the process that runs it.
 |---|---|
 | ``id`` | integer primary key |
 | ``name`` | unique, chosen by the user or derived from the config |
-| ``config`` | the :class:`app.experiment.StudyConfig` as JSON |
+| ``config`` | the :class:`StudyConfig` as JSON |
 | ``status`` | ``created``, ``running``, ``finished``, ``interrupted``, ``failed`` |
 | ``pid`` | the process running the study while ``running`` |
 | ``error`` | why it failed |
@@ -18,22 +18,141 @@ find, list, and record the study's status and the process that runs it.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import sqlite_utils
 
 from app import db as log
 from qlap.actions import BANG_ACTION, hand_block_actions
+from qlap.params import Params
 
 STATUSES = ("created", "running", "finished", "interrupted", "failed")
+
+
+CONDITIONS = ("transfer", "non-transfer")
+"""The paper's two conditions, in this fixed order (it decides the seed streams)."""
+TASK_VARIABLES = ("bang", "z_f")
+"""Hidden from the transfer condition during its first phase [paper]."""
+BACKENDS = ("process", "ray")
+
+
+class StudyError(ValueError):
+    """A study that cannot be run as asked (bad config, name clash, missing backend)."""
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """What defines a study's numbers; how it is executed (workers, backend) is not part of it."""
+
+    agents: int = 20
+    """Agents per condition [paper: 20]."""
+    steps: int = 150_000
+    """Steps of each phase [paper: 150 000]; the transfer condition runs two phases."""
+    conditions: tuple[str, ...] = CONDITIONS
+    """Which of :data:`CONDITIONS` to run."""
+    evaluate_every: int = 10_000
+    """Steps between evaluations [paper: 10 000]; also the reporting interval of Figs. 4–6."""
+    episodes: int = 100
+    """Episodes per evaluation [paper: 100]."""
+    seed: int = 0
+    """The study's seed; every agent's seed is derived from it (:func:`agent_seed`)."""
+    checkpoint_every: int = 10_000
+    """Steps between agent checkpoints (what an interrupted study resumes from)."""
+    params: Params = field(default_factory=Params)
+    """QLAP's parameters, the same for every agent."""
+    episode_end: str = "task"
+    """When an evaluation episode ends (:attr:`app.runs.loop.RunConfig.episode_end`)."""
+
+    def __post_init__(self) -> None:
+        check_config(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        data = dataclasses.asdict(self)
+        data["conditions"] = list(self.conditions)
+        data["params"] = self.params.to_dict()
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> StudyConfig:
+        """Rebuild from :meth:`to_dict`."""
+        values = dict(data)
+        values["conditions"] = tuple(values.get("conditions", CONDITIONS))
+        values["params"] = Params.from_dict(values.get("params", {}))
+        return cls(**values)
+
+    def default_name(self) -> str:
+        """A name that identifies the config's size and seed, e.g. ``study-6x150000-seed0``."""
+        return f"study-{self.agents}x{self.steps}-seed{self.seed}"
+
+
+def check_config(config: StudyConfig) -> None:
+    """Raise :class:`StudyError` naming the first bad field."""
+    unknown = [c for c in config.conditions if c not in CONDITIONS]
+    if unknown or not config.conditions:
+        raise StudyError(f"conditions must be among {', '.join(CONDITIONS)}, not {unknown}")
+    for name in ("agents", "steps", "evaluate_every", "episodes", "checkpoint_every"):
+        if getattr(config, name) < 1:
+            raise StudyError(f"{name} must be at least 1, not {getattr(config, name)}")
+    if config.episode_end not in ("task", "moved"):
+        raise StudyError(f"episode_end must be task or moved, not {config.episode_end!r}")
+    if config.steps % config.evaluate_every:
+        raise StudyError("steps must be a multiple of evaluate_every")
+
+
+def agent_seed(study_seed: int, condition: str, index: int) -> int:
+    """The seed of agent ``index`` of ``condition``: its own stream of the study's seed sequence."""
+    key = (CONDITIONS.index(condition), index)
+    return int(np.random.SeedSequence(study_seed, spawn_key=key).generate_state(1)[0])
+
+
+def paired_evaluation_seed(study_seed: int, index: int) -> int:
+    """The evaluation seed base of agent ``index`` in *both* conditions: the transfer and the
+    non-transfer agent ``index`` are evaluated on the same episodes, so their babbling baselines
+    are equal and Fig. 3 compares like with like."""
+    key = (len(CONDITIONS), index)
+    return int(np.random.SeedSequence(study_seed, spawn_key=key).generate_state(1)[0])
+
+
+def phase_offset(config: StudyConfig, condition: str) -> int:
+    """The step at which a condition's curves start: the transfer condition's second phase."""
+    return config.steps if condition == "transfer" else 0
+
+
+def run_config(config: StudyConfig, condition: str, index: int):
+    """The :class:`app.runs.loop.RunConfig` of one agent (the paper's Section IV.C)."""
+    from app.runs.loop import RunConfig
+
+    common = dict(
+        seed=agent_seed(config.seed, condition, index),
+        evaluate_every=config.evaluate_every,
+        evaluation_episodes=config.episodes,
+        checkpoint_every=config.checkpoint_every,
+        params=config.params,
+        reset_at_checkpoint=True,
+        evaluation_seed_base=paired_evaluation_seed(config.seed, index),
+        episode_end=config.episode_end,
+    )
+    if condition == "non-transfer":
+        return RunConfig(steps=config.steps, hidden=(), **common)
+    # Evaluating the first phase is pointless: the agent has no bang variable yet.
+    return RunConfig(
+        steps=2 * config.steps,
+        hidden=TASK_VARIABLES,
+        reveal_at=config.steps,
+        evaluate_after=config.steps,
+        **common,
+    )
 
 
 class StudyNotFound(LookupError):
@@ -80,8 +199,14 @@ def ensure_table(db: sqlite_utils.Database) -> None:
         return
     db["studies"].create(
         {
-            "id": int, "name": str, "config": str, "status": str, "pid": int,
-            "error": str, "created": str, "finished": str,
+            "id": int,
+            "name": str,
+            "config": str,
+            "status": str,
+            "pid": int,
+            "error": str,
+            "created": str,
+            "finished": str,
         },
         pk="id",
         not_null={"name", "config", "status", "created"},
@@ -93,8 +218,12 @@ def ensure_table(db: sqlite_utils.Database) -> None:
 def create_study(db_path: str | Path, name: str, config: dict) -> StudyRecord:
     """Insert a new study (status ``created``) and return it."""
     with connect(db_path) as db:
-        row = {"name": name, "config": json.dumps(config, sort_keys=True),
-               "status": "created", "created": now()}
+        row = {
+            "name": name,
+            "config": json.dumps(config, sort_keys=True),
+            "status": "created",
+            "created": now(),
+        }
         study_id = db["studies"].insert(row).last_pk
         return _record(db["studies"].get(study_id))
 
@@ -131,16 +260,29 @@ def set_status(
 
 def _record(row: dict) -> StudyRecord:
     return StudyRecord(
-        id=int(row["id"]), name=row["name"], config=json.loads(row["config"]),
-        status=row["status"], pid=row.get("pid"), error=row.get("error"),
-        created=row["created"], finished=row.get("finished"),
+        id=int(row["id"]),
+        name=row["name"],
+        config=json.loads(row["config"]),
+        status=row["status"],
+        pid=row.get("pid"),
+        error=row.get("error"),
+        created=row["created"],
+        finished=row.get("finished"),
     )
 
 
 # --- a study's curves, read from the log ------------------------------------------------------
 
-SERIES = ("reward", "baseline", "success_rate", "bang_exploration", "bang_subaction",
-          "hand_exploration", "hand_subaction", "dbns")
+SERIES = (
+    "reward",
+    "baseline",
+    "success_rate",
+    "bang_exploration",
+    "bang_subaction",
+    "hand_exploration",
+    "hand_subaction",
+    "dbns",
+)
 """Per agent and evaluation point: Fig. 3 (``reward``, with the babbling ``baseline``), Fig. 4
 (calls to ``qa(bang, true)`` in the interval), Fig. 5 (calls to the hand-relative-to-block
 actions in the interval), Fig. 6 (``dbns``)."""
@@ -164,7 +306,6 @@ class ConditionData:
 
 def study_data(db_path: str | Path, record: StudyRecord) -> dict[str, ConditionData]:
     """Every condition of the study, in the config's order, read from the log."""
-    from app.experiment import StudyConfig, phase_offset
 
     config = StudyConfig.from_dict(record.config)
     every = config.evaluate_every
@@ -178,29 +319,49 @@ def study_data(db_path: str | Path, record: StudyRecord) -> dict[str, ConditionD
 
 def _condition_data(db, study_id: int, condition: str, offset: int, grid) -> ConditionData:
     runs = sorted(
-        db.query("select id, name, status, step, config from runs "
-                 "where study_id = ? and condition = ?", [study_id, condition]),
+        db.query(
+            "select id, name, status, step, config from runs where study_id = ? and condition = ?",
+            [study_id, condition],
+        ),
         key=lambda r: int(r["name"].rsplit("/", 1)[-1]),
     )
     rows = [_agent_series(db, run["id"], offset, grid) for run in runs]
-    series = {name: np.array([r[name] for r in rows], dtype=float).reshape(len(rows), len(grid))
-              for name in SERIES}
+    series = {
+        name: np.array([r[name] for r in rows], dtype=float).reshape(len(rows), len(grid))
+        for name in SERIES
+    }
     described = tuple(
-        {"id": r["id"], "index": int(r["name"].rsplit("/", 1)[-1]), "name": r["name"],
-         "status": r["status"], "step": r["step"],
-         "seed": json.loads(r["config"]).get("seed")} for r in runs)
+        {
+            "id": r["id"],
+            "index": int(r["name"].rsplit("/", 1)[-1]),
+            "name": r["name"],
+            "status": r["status"],
+            "step": r["step"],
+            "seed": json.loads(r["config"]).get("seed"),
+        }
+        for r in runs
+    )
     return ConditionData(condition, offset, grid, described, series)
 
 
 def _agent_series(db, run_id: int, offset: int, grid) -> dict[str, list[float]]:
-    evaluations = {r["step"]: r for r in db.query(
-        "select step, mean_reward, baseline_mean_reward, success_rate from evaluations "
-        "where run_id = ?", [run_id])}
+    evaluations = {
+        r["step"]: r
+        for r in db.query(
+            "select step, mean_reward, baseline_mean_reward, success_rate from evaluations "
+            "where run_id = ?",
+            [run_id],
+        )
+    }
     boundaries = [offset + s for s in grid]
     marks = ",".join("?" * (len(boundaries) + 1))
-    metrics = {r["step"]: r for r in db.query(
-        f"select step, dbns, calls_total from metrics where run_id = ? and step in ({marks})",
-        [run_id, offset, *boundaries])}
+    metrics = {
+        r["step"]: r
+        for r in db.query(
+            f"select step, dbns, calls_total from metrics where run_id = ? and step in ({marks})",
+            [run_id, offset, *boundaries],
+        )
+    }
     out: dict[str, list[float]] = {name: [] for name in SERIES}
     previous = _calls(metrics.get(offset)) if offset else _NO_CALLS
     for boundary in boundaries:
@@ -218,8 +379,10 @@ def _agent_series(db, run_id: int, offset: int, grid) -> dict[str, list[float]]:
 
 
 _NO_CALLS: dict[str, float] = {
-    "bang_exploration": 0.0, "bang_subaction": 0.0,
-    "hand_exploration": 0.0, "hand_subaction": 0.0,
+    "bang_exploration": 0.0,
+    "bang_subaction": 0.0,
+    "hand_exploration": 0.0,
+    "hand_subaction": 0.0,
 }
 
 

@@ -86,7 +86,9 @@ class View:
             colour = _rgb(body.rgba)
             self._colours[body.name] = colour
             self._handles[body.name] = self.server.scene.add_box(
-                f"/world/{body.name}", color=colour, dimensions=tuple(map(float, body.size)),
+                f"/world/{body.name}",
+                color=colour,
+                dimensions=tuple(map(float, body.size)),
                 position=tuple(map(float, body.position)),
                 wxyz=wxyz_from_xyzw(body.orientation_xyzw),
             )
@@ -95,8 +97,12 @@ class View:
         """Whether a frame may be sent now (at most ``fps`` a second)."""
         return (time.monotonic() if now is None else now) >= self._next_frame
 
-    def update(self, world: Any, reading: Mapping[str, float] | None = None,
-               focus: Mapping[str, Any] | None = None) -> bool:
+    def update(
+        self,
+        world: Any,
+        reading: Mapping[str, float] | None = None,
+        focus: Mapping[str, Any] | None = None,
+    ) -> bool:
         """Send a frame if one is due: poses, colours, and (less often) the text panel."""
         now = time.monotonic()
         if now < self._next_frame:
@@ -134,8 +140,9 @@ class View:
         if previous is None or previous[1] != orientation:
             handle.wxyz = wxyz_from_xyzw(orientation)
 
-    def _colours_now(self, reading: Mapping[str, float], focus: Mapping[str, Any]
-                     ) -> list[tuple[str, tuple[int, int, int]]]:
+    def _colours_now(
+        self, reading: Mapping[str, float], focus: Mapping[str, Any]
+    ) -> list[tuple[str, tuple[int, int, int]]]:
         """The bodies whose colour must change: block on ``bang``, hand while a plan runs."""
         wanted = {}
         if "block" in self._handles:
@@ -143,8 +150,11 @@ class View:
             wanted["block"] = BANG_COLOUR if bang else self._colours["block"]
         if "hand" in self._handles:
             wanted["hand"] = PLAN_COLOUR if focus.get("plan_stack") else BABBLE_COLOUR
-        return [(name, colour) for name, colour in wanted.items()
-                if tuple(self._handles[name].color) != colour]
+        return [
+            (name, colour)
+            for name, colour in wanted.items()
+            if tuple(self._handles[name].color) != colour
+        ]
 
     def close(self) -> None:
         """Stop the viser server (safe twice)."""

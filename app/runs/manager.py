@@ -30,10 +30,10 @@ from pathlib import Path
 
 from app import db as runlog
 from app.db import ACTIVE_STATUSES, RunLog, RunNotFound
-from app.processes import pid_alive
-from app.runloop import RunConfig
+from app.runs.loop import RunConfig
+from app.runs.processes import pid_alive
+from app.runs.worker import WorkerSpec, failure_reason, start_worker
 from app.settings import Settings
-from app.worker import WorkerSpec, failure_reason, start_worker
 
 LOG = logging.getLogger("qlap.manager")
 WRITE_ERRORS = (sqlite3.Error, OSError)
@@ -49,13 +49,14 @@ STOP_WAIT = 2.0
 class RunLimitReached(RuntimeError):
     """The process budget (``QLAP_MAX_RUNS``) has no room: runs and studies share it."""
 
-    def __init__(self, limit: int, used: int | None = None, wanted: int = 1,
-                 studies: bool = False):
+    def __init__(self, limit: int, used: int | None = None, wanted: int = 1, studies: bool = False):
         if not studies and wanted == 1:
             text = f"{limit} run(s) already going, the most allowed (QLAP_MAX_RUNS)"
         else:
-            text = (f"{used} of the {limit} processes allowed (QLAP_MAX_RUNS) are in use by runs "
-                    f"and studies; this needs {wanted}")
+            text = (
+                f"{used} of the {limit} processes allowed (QLAP_MAX_RUNS) are in use by runs "
+                f"and studies; this needs {wanted}"
+            )
         super().__init__(text)
         self.limit = limit
 
@@ -139,8 +140,7 @@ class RunManager:
         self._lock = threading.RLock()
         self._closing = threading.Event()
         self._closed = False  # the log is closed (under the lock): background threads stop
-        self._reaper = threading.Thread(target=self._reap_forever, name="qlap-reaper",
-                                        daemon=True)
+        self._reaper = threading.Thread(target=self._reap_forever, name="qlap-reaper", daemon=True)
         self._reaper.start()
 
     # --- writing -----------------------------------------------------------------------
@@ -174,18 +174,25 @@ class RunManager:
         placeholders = ",".join("?" for _ in ACTIVE_STATUSES)
         rows = self.log.db.execute(
             f"select study_id, pid from runs where study_id is not null and status in "
-            f"({placeholders})", list(ACTIVE_STATUSES)).fetchall()
-        return sum(1 for study_id, pid in rows
-                   if study_id not in self._studies and pid is not None and pid_alive(pid))
+            f"({placeholders})",
+            list(ACTIVE_STATUSES),
+        ).fetchall()
+        return sum(
+            1
+            for study_id, pid in rows
+            if study_id not in self._studies and pid is not None and pid_alive(pid)
+        )
 
     def _make_room(self, wanted: int) -> None:
         used = self.budget_used()
         if used + wanted > self.settings.max_runs:
-            raise RunLimitReached(self.settings.max_runs, used, wanted,
-                                  studies=used != len(self._workers))
+            raise RunLimitReached(
+                self.settings.max_runs, used, wanted, studies=used != len(self._workers)
+            )
 
-    def start_study(self, study_id: int, workers: int,
-                    spawn: Callable[[], subprocess.Popen]) -> subprocess.Popen:
+    def start_study(
+        self, study_id: int, workers: int, spawn: Callable[[], subprocess.Popen]
+    ) -> subprocess.Popen:
         """Start a study's process with ``spawn()`` if ``workers`` processes fit the budget
         (:class:`RunLimitReached` otherwise); its workers count until it exits."""
         with self._lock:
@@ -200,29 +207,47 @@ class RunManager:
 
     # --- starting ----------------------------------------------------------------------
 
-    def start(self, config: RunConfig, name: str | None = None, study_id: int | None = None,
-              condition: str | None = None) -> int:
+    def start(
+        self,
+        config: RunConfig,
+        name: str | None = None,
+        study_id: int | None = None,
+        condition: str | None = None,
+    ) -> int:
         """Create a run and spawn its worker.
 
-        :class:`app.runloop.RunConfigError` for a bad config, :class:`RunLimitReached` beyond
+        :class:`app.runs.loop.RunConfigError` for a bad config, :class:`RunLimitReached` beyond
         the process budget, :class:`DatabaseUnwritable` when the log cannot be written.
         """
         config.validate()
         with self._lock:
             self.reap()
             self._make_room(1)
-            run_id = int(self._write(lambda: self.log.create_run(
-                config.to_dict(), name=name, study_id=study_id, condition=condition,
-                steps=config.steps)))
+            run_id = int(
+                self._write(
+                    lambda: self.log.create_run(
+                        config.to_dict(),
+                        name=name,
+                        study_id=study_id,
+                        condition=condition,
+                        steps=config.steps,
+                    )
+                )
+            )
             self._spawn(run_id, config, resume=False)
             return run_id
 
     def _spawn(self, run_id: int, config: RunConfig, resume: bool) -> None:
         spec = WorkerSpec(
-            run_id=run_id, db_path=str(self.settings.db_path), config=config,
+            run_id=run_id,
+            db_path=str(self.settings.db_path),
+            config=config,
             checkpoint_dir=str(self.checkpoint_dir(run_id)),
-            log_every=self.settings.log_every, view=self.settings.view,
-            view_fps=self.settings.view_fps, parent_pid=os.getpid(), resume=resume,
+            log_every=self.settings.log_every,
+            view=self.settings.view,
+            view_fps=self.settings.view_fps,
+            parent_pid=os.getpid(),
+            resume=resume,
         )
         try:
             process, stop_event, reason = start_worker(spec)
@@ -247,11 +272,14 @@ class RunManager:
             if run_id in self._unsettled:
                 raise DatabaseUnwritable(self.write_error or "its failure is not written yet")
             if run["study_id"] is not None:
-                raise RunNotResumable(f"run {run_id} is an agent of study {run['study_id']}; "
-                                      "resume the study")
+                raise RunNotResumable(
+                    f"run {run_id} is an agent of study {run['study_id']}; resume the study"
+                )
             if run["status"] not in RESUMABLE_STATUSES:
-                raise RunNotResumable(f"run {run_id} is {run['status']}; only an interrupted, "
-                                      "failed or stopped run can be resumed")
+                raise RunNotResumable(
+                    f"run {run_id} is {run['status']}; only an interrupted, "
+                    "failed or stopped run can be resumed"
+                )
             folder = self.checkpoint_dir(run_id)
             latest = latest_checkpoint(folder) if folder.is_dir() else None
             if latest is None:
@@ -267,13 +295,24 @@ class RunManager:
     def _rewind(self, run_id: int, step: int, checkpoint: str) -> None:
         with self.log.db.atomic():
             for table in ("metrics", "evaluations", "landmark_changes", "action_changes"):
-                self.log.db.execute(f"delete from {table} where run_id = ? and step > ?",
-                                    [run_id, step])
+                self.log.db.execute(
+                    f"delete from {table} where run_id = ? and step > ?", [run_id, step]
+                )
             self.log.db.execute(
-                "delete from structures where run_id = ? and step > ?", [run_id, step])
-            self.log.db["runs"].update(run_id, {
-                "status": "created", "step": step, "checkpoint": checkpoint, "error": None,
-                "finished_at": None, "pid": None, "viser_port": None})
+                "delete from structures where run_id = ? and step > ?", [run_id, step]
+            )
+            self.log.db["runs"].update(
+                run_id,
+                {
+                    "status": "created",
+                    "step": step,
+                    "checkpoint": checkpoint,
+                    "error": None,
+                    "finished_at": None,
+                    "pid": None,
+                    "viser_port": None,
+                },
+            )
 
     def active(self) -> list[int]:
         """Ids of the runs whose workers are alive."""
@@ -310,20 +349,28 @@ class RunManager:
             self.reap()
             return True
         if first_request:
-            threading.Thread(target=self._join, args=(worker, self.settings.stop_timeout),
-                             name=f"qlap-stop-{run_id}", daemon=True).start()
+            threading.Thread(
+                target=self._join,
+                args=(worker, self.settings.stop_timeout),
+                name=f"qlap-stop-{run_id}",
+                daemon=True,
+            ).start()
         return False
 
     def _mark_stopping(self, run_id: int) -> None:
         with self.log.db.atomic():
-            self.log.db.execute("update runs set status = 'stopping' where id = ? and status in "
-                                "('created', 'running')", [run_id])
+            self.log.db.execute(
+                "update runs set status = 'stopping' where id = ? and status in "
+                "('created', 'running')",
+                [run_id],
+            )
 
     def _join(self, worker: Worker, timeout: float) -> None:
         worker.process.join(timeout)
         if worker.process.is_alive():
-            worker.ended_by = (f"it did not stop within {timeout:g} s (QLAP_STOP_TIMEOUT) and "
-                               "was terminated")
+            worker.ended_by = (
+                f"it did not stop within {timeout:g} s (QLAP_STOP_TIMEOUT) and was terminated"
+            )
             worker.process.terminate()
             worker.process.join(2.0)
         if worker.process.is_alive():
@@ -379,8 +426,10 @@ class RunManager:
                 del self._workers[worker.run_id]
                 code = worker.process.exitcode
                 self._unsettled[worker.run_id] = (
-                    failure_reason(worker.reason) or worker.ended_by
-                    or f"the worker process died (exit code {code})")
+                    failure_reason(worker.reason)
+                    or worker.ended_by
+                    or f"the worker process died (exit code {code})"
+                )
             self._settle()
             return [w.run_id for w in gone]
 
@@ -394,8 +443,11 @@ class RunManager:
             try:
                 run = runlog.get_run(self.log.db, run_id)
                 if run["status"] in ACTIVE_STATUSES:
-                    self._write(lambda run_id=run_id, reason=reason: self.log.set_status(
-                        run_id, "failed", error=reason))
+                    self._write(
+                        lambda run_id=run_id, reason=reason: self.log.set_status(
+                            run_id, "failed", error=reason
+                        )
+                    )
             except RunNotFound:
                 pass
             except DatabaseUnwritable:

@@ -1,8 +1,8 @@
 """Benchmark of QLAP's model layer alone on a recorded babbling trace (issue 3, "Speed").
 
-    python benchmarks/model_speed.py [--trace benchmarks/trace.npz] [--steps 50000] [--memory]
+    qlap bench model [--trace out/trace.npz] [--steps 50000] [--memory]
 
-Replays a trace recorded by ``scripts/record_trace.py`` (recorded first if missing, seed 0,
+Replays a trace recorded by ``app/bench/record_trace.py`` (recorded first if missing, seed 0,
 50 000 steps) into a fresh ``qlap.model.Model`` with the learning step every 2 000 steps, on
 one process, so the physics is not counted.  Times are CPU time of the process (the
 machine may be shared).  Prints steps/s over the whole run, the per-step
@@ -73,12 +73,12 @@ def replay(path: Path, steps: int, params: Params, memory_every: int | None = No
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trace", type=Path, default=Path("benchmarks/trace.npz"))
+    parser.add_argument("--trace", type=Path, default=Path("out/trace.npz"))
     parser.add_argument("--steps", type=int, default=50_000)
     parser.add_argument("--memory", action="store_true", help="also sample memory (slower pass)")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if not args.trace.exists():
         args.trace.parent.mkdir(parents=True, exist_ok=True)
         record_trace(args.trace, 0, args.steps, Params())
@@ -86,7 +86,8 @@ def main() -> None:
     if args.memory:
         result["memory"] = replay(args.trace, args.steps, Params(), memory_every=10_000)["memory"]
     print(json.dumps(result, indent=1))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -98,8 +98,9 @@ def _experience(agent, readings: dict) -> dict | None:
     babbled = agent.model.history.babbled_rows()
     moved = np.zeros(len(babbled), dtype=bool)
     for _, edge, _ in PUSHES:
-        moved |= _direction(readings[edge], readings["_replaced"],
-                            agent.params.direction_deadband) != 0
+        moved |= (
+            _direction(readings[edge], readings["_replaced"], agent.params.direction_deadband) != 0
+        )
     if "z_f" in readings:
         moved &= readings["z_f"] >= 6.99
 
@@ -111,13 +112,18 @@ def _experience(agent, readings: dict) -> dict | None:
         if spec["name"] in ("h_x", "h_y") and spec["name"] in readings:
             x = readings[spec["name"]]
             pinned |= (x <= spec["low"] + 0.01) | (x >= spec["high"] - 0.01)
-    return {"babbled_steps": int(babbled.sum()), "own_steps": int((~babbled).sum()),
-            "block_moved_per_10k_babbled": rate(babbled),
-            "block_moved_per_10k_own": rate(~babbled),
-            "hand_at_reach_limit_babbled": None if not babbled.any()
-            else round(float(pinned[babbled].mean()), 3),
-            "hand_at_reach_limit_own": None if babbled.all()
-            else round(float(pinned[~babbled].mean()), 3)}
+    return {
+        "babbled_steps": int(babbled.sum()),
+        "own_steps": int((~babbled).sum()),
+        "block_moved_per_10k_babbled": rate(babbled),
+        "block_moved_per_10k_own": rate(~babbled),
+        "hand_at_reach_limit_babbled": None
+        if not babbled.any()
+        else round(float(pinned[babbled].mean()), 3),
+        "hand_at_reach_limit_own": None
+        if babbled.all()
+        else round(float(pinned[~babbled].mean()), 3),
+    }
 
 
 def _direction(x: np.ndarray, replaced: np.ndarray, deadband: float) -> np.ndarray:
@@ -132,8 +138,7 @@ def _onsets(mask: np.ndarray) -> np.ndarray:
 
 def _crossings(x: np.ndarray, level: float, upward: bool, replaced: np.ndarray) -> np.ndarray:
     before, after = x[:-1], x[1:]
-    crossed = (before < level) & (after >= level) if upward else (before >= level) & (
-        after < level)
+    crossed = (before < level) & (after >= level) if upward else (before >= level) & (after < level)
     return np.flatnonzero(crossed & ~replaced[1:]) + 1
 
 
@@ -147,8 +152,11 @@ def _followed(causes: np.ndarray, effects: np.ndarray, window: int, n: int) -> d
     marks[1:][effects] = 1
     sums = np.cumsum(marks)
     hits = int(np.sum(sums[causes + window + 1] > sums[causes + 1]))
-    return {"causes": int(len(causes)), "followed": hits,
-            "probability": round(hits / len(causes), 3)}
+    return {
+        "causes": int(len(causes)),
+        "followed": hits,
+        "probability": round(hits / len(causes), 3),
+    }
 
 
 def _block_starts(readings: dict, edge: str, deadband: float) -> np.ndarray:
@@ -179,8 +187,11 @@ def _best_dbn(agent, wanted) -> dict | None:
     }
     plan = agent.plans.get(dbn.id)
     if plan is not None:
-        found["plan"] = {"successes": plan.successes, "attempts": plan.attempts,
-                         "rate": round(plan.success_rate, 3)}
+        found["plan"] = {
+            "successes": plan.successes,
+            "attempts": plan.attempts,
+            "rate": round(plan.success_rate, 3),
+        }
     found["deterministic"] = bool(dbn.sufficiently_deterministic)
     return found
 
@@ -193,9 +204,13 @@ def _action(agent, wanted) -> dict | None:
     if not actions:
         return None
     action = max(actions, key=lambda a: (a.success_rate, a.attempts))
-    return {"name": action_name(action.goal), "status": action.status(agent.params),
-            "rate": round(action.success_rate, 3), "attempts": action.attempts,
-            "plans": len(action.plans)}
+    return {
+        "name": action_name(action.goal),
+        "status": action.status(agent.params),
+        "rate": round(action.success_rate, 3),
+        "attempts": action.attempts,
+        "plans": len(action.plans),
+    }
 
 
 def _direction_event(variable: str, sign: int):
@@ -204,6 +219,7 @@ def _direction_event(variable: str, sign: int):
 
     def wanted(event) -> bool:
         return event.variable == variable and (event.low, event.high) == bounds
+
     return wanted
 
 
@@ -220,14 +236,23 @@ def _motor_link(agent, readings: dict, hand: str, motor: str) -> dict:
     if readings and motor in readings:
         replaced = readings["_replaced"]
         moving = _direction(readings[hand], replaced, p.direction_deadband) == 1
-        world = _followed(_crossings(readings[motor], 1e-9, True, replaced), _onsets(moving),
-                          p.soon_window, len(moving))
+        world = _followed(
+            _crossings(readings[motor], 1e-9, True, replaced),
+            _onsets(moving),
+            p.soon_window,
+            len(moving),
+        )
         world["cause"] = f"{motor} set above 0"
         world["effect"] = f"{hand}' → +"
     wanted = _direction_event(hand + "'", +1)
     dbn = _best_dbn(agent, wanted)
-    return {"name": f"motor ⇒ hand ({motor} ⇒ {hand}'→+)", "world": world, "agent": dbn,
-            "action": _action(agent, wanted), "holds": _holds(dbn)}
+    return {
+        "name": f"motor ⇒ hand ({motor} ⇒ {hand}'→+)",
+        "world": world,
+        "agent": dbn,
+        "action": _action(agent, wanted),
+        "holds": _holds(dbn),
+    }
 
 
 def _landmark_link(agent) -> dict:
@@ -244,18 +269,30 @@ def _landmark_link(agent) -> dict:
             near = nearest is not None and abs(nearest - level) <= LANDMARK_TOLERANCE
             holds &= near
             nearest_of[(name, level)] = nearest if near else None
-            rows.append({"true": level, "nearest": None if nearest is None else round(nearest, 3),
-                         "found": near})
+            rows.append(
+                {
+                    "true": level,
+                    "nearest": None if nearest is None else round(nearest, 3),
+                    "found": near,
+                }
+            )
         found[name] = {"levels": rows, "landmarks": [round(v, 3) for v in own]}
     skills = {}
     for name, low, high in _contact_intervals(landmarks, nearest_of):
+
         def wanted(event, name=name, low=low, high=high) -> bool:
             return (event.variable, event.low, event.high) == (name, low, high)
+
         dbn = _best_dbn(agent, wanted)
         skills[f"{name}→({low:.3g}, {high:.3g})"] = {"dbn": dbn, "action": _action(agent, wanted)}
-    return {"name": "hand ⇒ contact (landmarks at the block's sides)", "world": {
-        "true_levels": {k: list(v) for k, v in TRUE_LEVELS.items()}}, "agent": found,
-        "skills": skills, "action": None, "holds": holds}
+    return {
+        "name": "hand ⇒ contact (landmarks at the block's sides)",
+        "world": {"true_levels": {k: list(v) for k, v in TRUE_LEVELS.items()}},
+        "agent": found,
+        "skills": skills,
+        "action": None,
+        "holds": holds,
+    }
 
 
 def _contact_intervals(landmarks: dict, nearest_of: dict) -> list[tuple[str, float, float]]:
@@ -293,14 +330,23 @@ def _push_link(agent, readings: dict, direction: str, edge: str, contact: str) -
             causes = _crossings(readings["y_tb"], -APPROACH, True, replaced)
             lined_up = (readings["x_rl"] > 0.0) & (readings["x_lr"] < 0.0)
         causes = causes[lined_up[causes]]
-        world = _followed(causes, _block_starts(readings, edge, p.direction_deadband),
-                          p.soon_window, len(replaced))
+        world = _followed(
+            causes,
+            _block_starts(readings, edge, p.direction_deadband),
+            p.soon_window,
+            len(replaced),
+        )
         world["cause"] = f"the hand comes within {APPROACH} of the block's side, lined up"
         world["effect"] = f"the block starts moving toward the {direction} edge ({edge}'→−)"
     wanted = _direction_event(edge + "'", -1)
     dbn = _best_dbn(agent, wanted)
-    return {"name": f"contact ⇒ block moves {direction} ({edge}'→−)", "world": world,
-            "agent": dbn, "action": _action(agent, wanted), "holds": _holds(dbn)}
+    return {
+        "name": f"contact ⇒ block moves {direction} ({edge}'→−)",
+        "world": world,
+        "agent": dbn,
+        "action": _action(agent, wanted),
+        "holds": _holds(dbn),
+    }
 
 
 def _edge_link(agent, readings: dict, direction: str, edge: str) -> dict:
@@ -319,8 +365,13 @@ def _edge_link(agent, readings: dict, direction: str, edge: str) -> dict:
         return event.variable == edge and event.high <= 0.0 and math.isfinite(event.high)
 
     dbn = _best_dbn(agent, wanted)
-    return {"name": f"block moves ⇒ crosses the {direction} edge ({edge} → below 0)",
-            "world": world, "agent": dbn, "action": _action(agent, wanted), "holds": _holds(dbn)}
+    return {
+        "name": f"block moves ⇒ crosses the {direction} edge ({edge} → below 0)",
+        "world": world,
+        "agent": dbn,
+        "action": _action(agent, wanted),
+        "holds": _holds(dbn),
+    }
 
 
 def _fall_link(agent, readings: dict) -> dict:
@@ -329,16 +380,25 @@ def _fall_link(agent, readings: dict) -> dict:
     if readings and "z_f" in readings:
         replaced = readings["_replaced"]
         falling = _onsets(_direction(readings["z_f"], replaced, p.direction_deadband) == -1)
-        causes = np.concatenate([
-            _crossings(readings[edge], 0.0, False, replaced) for _, edge, _ in PUSHES
-            if edge in readings])
+        causes = np.concatenate(
+            [
+                _crossings(readings[edge], 0.0, False, replaced)
+                for _, edge, _ in PUSHES
+                if edge in readings
+            ]
+        )
         world = _followed(np.sort(causes), falling, p.max_wait, len(replaced))
         world["cause"] = "a side of the block passes an edge"
         world["effect"] = "the block starts to fall (z_f'→−)"
     wanted = _direction_event("z_f'", -1)
     dbn = _best_dbn(agent, wanted)
-    return {"name": "crosses an edge ⇒ falls (z_f'→−)", "world": world, "agent": dbn,
-            "action": _action(agent, wanted), "holds": _holds(dbn)}
+    return {
+        "name": "crosses an edge ⇒ falls (z_f'→−)",
+        "world": world,
+        "agent": dbn,
+        "action": _action(agent, wanted),
+        "holds": _holds(dbn),
+    }
 
 
 def _bang_link(agent, readings: dict) -> dict:
@@ -356,8 +416,13 @@ def _bang_link(agent, readings: dict) -> dict:
         return event.variable == "bang" and event.low == 1.0
 
     dbn = _best_dbn(agent, wanted)
-    return {"name": "falls ⇒ bang", "world": world, "agent": dbn,
-            "action": _action(agent, wanted), "holds": _holds(dbn)}
+    return {
+        "name": "falls ⇒ bang",
+        "world": world,
+        "agent": dbn,
+        "action": _action(agent, wanted),
+        "holds": _holds(dbn),
+    }
 
 
 # --- the task ----------------------------------------------------------------------------------
@@ -366,13 +431,17 @@ def _bang_link(agent, readings: dict) -> dict:
 def _task(agent, probe: dict | None) -> dict:
     from qlap.actions import action_name
 
-    bang = next((a for a in agent.actions.values() if a.goal.variable == "bang"
-                 and a.goal.low == 1.0), None)
+    bang = next(
+        (a for a in agent.actions.values() if a.goal.variable == "bang" and a.goal.low == 1.0), None
+    )
     found: dict[str, Any] = {"action": "qa(bang, 1)", "exists": bang is not None}
     if bang is not None:
-        found.update(name=action_name(bang.goal), status=bang.status(agent.params),
-                     rate=round(bang.success_rate, 3), plans=[
-                         str(agent.model.dbns[p]) for p in bang.plans if p in agent.model.dbns])
+        found.update(
+            name=action_name(bang.goal),
+            status=bang.status(agent.params),
+            rate=round(bang.success_rate, 3),
+            plans=[str(agent.model.dbns[p]) for p in bang.plans if p in agent.model.dbns],
+        )
     if probe is not None:
         found["probe"] = probe
     return found

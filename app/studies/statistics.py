@@ -62,8 +62,9 @@ def mean_curve(steps: Sequence[int], values: np.ndarray) -> Curve:
         present = column[~np.isnan(column)]
         means.append(float(present.mean()) if n else math.nan)
         errors.append(_stderr(present))
-    return Curve(tuple(int(s) for s in steps), tuple(means), tuple(errors),
-                 tuple(int(n) for n in counts))
+    return Curve(
+        tuple(int(s) for s in steps), tuple(means), tuple(errors), tuple(int(n) for n in counts)
+    )
 
 
 def _stderr(values: np.ndarray) -> float:
@@ -92,8 +93,7 @@ def welch_test(first: str, a: np.ndarray, second: str, b: np.ndarray) -> WelchTe
     if a.size < 2 or b.size < 2:
         return None
     result = stats.ttest_ind(a, b, equal_var=False)
-    return WelchTest(first, second, float(result.statistic), float(result.pvalue),
-                     float(result.df))
+    return WelchTest(first, second, float(result.statistic), float(result.pvalue), float(result.df))
 
 
 def time_to_half_final(curve: Curve) -> int | None:

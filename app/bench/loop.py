@@ -4,7 +4,7 @@ Reports steps per second averaged over the run, resident memory at 50 000 and at
 and where the time goes: the world's step, the agent's ordinary steps, and its learning steps
 (every ``learning_period``).  One process, one core.
 
-    python benchmarks/bench_loop.py --steps 150000 --seed 0 [--json] [--profile 20000]
+    qlap bench loop --steps 150000 --seed 0 [--json] [--profile 20000]
         [--memory-every 50000] [--hidden bang,z_f --reveal-at 150000] [--set NAME=VALUE ...]
 
 ``--profile N`` instead runs N steps under cProfile and prints the 25 most expensive functions;
@@ -152,8 +152,14 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(error))
     if args.reveal_at is not None and args.reveal_at < 0:
         parser.error(f"--reveal-at must be at least 0, not {args.reveal_at}")
-    result = measure(args.steps, args.seed, params=params, memory_every=args.memory_every,
-                     hidden=hidden, reveal_at=args.reveal_at)
+    result = measure(
+        args.steps,
+        args.seed,
+        params=params,
+        memory_every=args.memory_every,
+        hidden=hidden,
+        reveal_at=args.reveal_at,
+    )
     result["hidden"] = list(hidden)
     result["overrides"] = args.overrides
     if args.json:
