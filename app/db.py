@@ -41,6 +41,7 @@ SCHEMA: dict[str, dict[str, Any]] = {
             "steps": int,
             "error": str,
             "checkpoint": str,
+            "pace": float,
         },
         "pk": "id",
         "not_null": {"status", "config", "created_at"},
@@ -114,9 +115,21 @@ SCHEMA: dict[str, dict[str, Any]] = {
         "columns": {"run_id": int, "step": int, "structure": str, "updated_at": float},
         "pk": "run_id",
     },
+    # the recorded scene (app/runs/record.py): zlib'd float32 poses and focus changes per chunk
+    "scene_chunks": {
+        "columns": {"run_id": int, "start": int, "count": int, "poses": bytes, "focus": bytes},
+        "pk": ("run_id", "start"),
+    },
 }
 JSON_COLUMNS = {"config", "landmarks", "calls", "calls_total", "plan_stack", "structure"}
-CHILD_TABLES = ("metrics", "evaluations", "landmark_changes", "action_changes", "structures")
+CHILD_TABLES = (
+    "metrics",
+    "evaluations",
+    "landmark_changes",
+    "action_changes",
+    "structures",
+    "scene_chunks",
+)
 INDEXES = (("landmark_changes", ("run_id", "step")), ("action_changes", ("run_id", "step")))
 
 
@@ -318,6 +331,7 @@ class RunLog:
             "landmark_changes": [],
             "action_changes": [],
             "structures": [],
+            "scene_chunks": [],
         }
         self._steps: dict[int, int] = {}
 
@@ -404,6 +418,18 @@ class RunLog:
                 "updated_at": time.time(),
             }
         ]
+
+    def log_scene(self, rows: list[dict[str, Any]]) -> None:
+        """Buffer recorded scene chunks (:mod:`app.runs.record`); a chunk's newer row wins."""
+        self._pending["scene_chunks"].extend(rows)
+
+    def forget_scene(self, run_id: int, after: int) -> None:
+        """Delete the recorded scene's chunks that start after step ``after`` (a resumption
+        records them again)."""
+        with self.db.atomic():
+            self.db.execute(
+                "delete from scene_chunks where run_id = ? and start > ?", [run_id, after]
+            )
 
     def log_step(self, run_id: int, step: int) -> None:
         """Buffer the run row's ``step`` (the last step logged)."""

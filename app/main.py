@@ -44,7 +44,13 @@ from app.settings import Settings
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
-ROUTERS = ("app.api.runs", "app.api.metrics", "app.api.structure", "app.api.studies")
+ROUTERS = (
+    "app.api.runs",
+    "app.api.metrics",
+    "app.api.structure",
+    "app.api.studies",
+    "app.api.scene",
+)
 ERROR_STATUS = {
     RunNotFound: 404,
     RunNotActive: 409,

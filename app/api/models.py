@@ -87,6 +87,13 @@ class RunCreate(BaseModel):
         description="evaluation episodes end on success or after 300 steps (task), or "
         "also once the block was moved and came to rest (moved: the paper's one stroke)",
     )
+    pace: float | None = Field(
+        None,
+        gt=0,
+        le=1_000_000,
+        description="most steps per second while it runs (20: the paper's real time); "
+        "null: as fast as it goes; changeable with POST /api/runs/{id}/pace",
+    )
     params: dict[str, Any] = Field(
         default_factory=dict,
         max_length=200,
@@ -144,6 +151,41 @@ class Run(BaseModel):
     steps: int | None = None
     error: str | None = None
     checkpoint: str | None = None
+    pace: float | None = Field(None, description="most steps per second; null: unlimited")
+
+
+class PaceChange(BaseModel):
+    """A going run's new cap on steps per second."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    pace: float | None = Field(
+        ..., ge=0, le=1_000_000, description="steps per second (20: real time); null or 0: none"
+    )
+
+
+class Scene(BaseModel):
+    """Steps of a run's recorded scene, as columns (app/runs/record.py)."""
+
+    run_id: int
+    start: int
+    first: int | None = Field(None, description="the run's first recorded step")
+    last: int | None = Field(None, description="the run's last recorded step (so far)")
+    steps: list[int]
+    hand_x: list[float]
+    hand_y: list[float]
+    x: list[float]
+    y: list[float]
+    z: list[float]
+    qx: list[float]
+    qy: list[float]
+    qz: list[float]
+    qw: list[float]
+    length: list[float] = Field(description="the block's length along x")
+    flags: list[int] = Field(description="1: bang (block on the floor); 2: a new block")
+    focus: list[list[Any]] = Field(
+        description="[step, exploration action, plan stack] at the first step and each change"
+    )
 
 
 class Metric(BaseModel):

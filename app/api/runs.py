@@ -51,7 +51,7 @@ def run_config(body: RunCreate) -> RunConfig:
 @router.post("/runs", status_code=status.HTTP_201_CREATED, response_model=Run)
 def create_run(body: RunCreate, manager: Manager, database: Database) -> Run:
     """Start a run; 429 when the concurrent-run limit is reached."""
-    run_id = manager.start(run_config(body), name=body.name)
+    run_id = manager.start(run_config(body), name=body.name, pace=body.pace)
     return run_model(runlog.get_run(database, run_id), manager)
 
 

@@ -6,6 +6,7 @@ Targets:
   model        QLAP's model layer alone on a recorded babbling trace
   trace        record that babbling trace
   dashboard    what logging and the 3D view cost a run; latency of the metrics endpoint
+  scene        what recording the scene every step costs a run (steps/s, bytes per 150 000 steps)
   fingerprint  one line of behaviour (DBNs, plans, motor-command hash) for refactor checks
 Example:  qlap bench loop --steps 150000 --seed 0
 """
@@ -48,6 +49,7 @@ SCRIPTS = {
     "model": "app.bench.model",
     "trace": "app.bench.record_trace",
     "dashboard": "app.bench.dashboard",
+    "scene": "app.bench.scene",
     "fingerprint": "app.bench.fingerprint",
 }
 """Targets with options of their own: the module whose ``main(argv)`` runs them."""

@@ -31,6 +31,7 @@ from pathlib import Path
 from app import db as runlog
 from app.db import ACTIVE_STATUSES, RunLog, RunNotFound
 from app.runs.loop import RunConfig
+from app.runs.pace import check_pace
 from app.runs.processes import pid_alive
 from app.runs.worker import WorkerSpec, failure_reason, start_worker
 from app.settings import Settings
@@ -213,8 +214,9 @@ class RunManager:
         name: str | None = None,
         study_id: int | None = None,
         condition: str | None = None,
+        pace: float | None = None,
     ) -> int:
-        """Create a run and spawn its worker.
+        """Create a run (at most ``pace`` steps a second, when given) and spawn its worker.
 
         :class:`app.runs.loop.RunConfigError` for a bad config, :class:`RunLimitReached` beyond
         the process budget, :class:`DatabaseUnwritable` when the log cannot be written.
@@ -234,6 +236,8 @@ class RunManager:
                     )
                 )
             )
+            if pace is not None:
+                self._write(lambda: self.log.update_run(run_id, pace=check_pace(pace)))
             self._spawn(run_id, config, resume=False)
             return run_id
 
@@ -356,6 +360,15 @@ class RunManager:
                 daemon=True,
             ).start()
         return False
+
+    def set_pace(self, run_id: int, pace: float | None) -> None:
+        """Cap a going run's steps per second (None: unlimited); its worker reads it within a
+        second (:mod:`app.runs.pace`).  :class:`RunNotActive` for a run that is not going."""
+        with self._lock:
+            run = runlog.get_run(self.log.db, run_id)
+            if run["status"] not in ACTIVE_STATUSES:
+                raise RunNotActive(run_id, run["status"])
+            self._write(lambda: self.log.update_run(run_id, pace=check_pace(pace)))
 
     def _mark_stopping(self, run_id: int) -> None:
         with self.log.db.atomic():

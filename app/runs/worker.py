@@ -27,6 +27,8 @@ from typing import Any
 
 from app.db import RunLog
 from app.runs.loop import RunConfig, RunLoop
+from app.runs.pace import Pacer
+from app.runs.record import SceneRecorder
 
 WATCH_EVERY = 0.1
 """Seconds between looks at the stop event and the parent (cheap, but not free per step)."""
@@ -48,6 +50,8 @@ class WorkerSpec:
     parent_pid: int | None = None
     resume: bool = False
     """Continue from the newest checkpoint in ``checkpoint_dir`` (``POST .../resume``)."""
+    record: bool = True
+    """Record the scene every step (:mod:`app.runs.record`) for the dashboard's 3D timeline."""
 
 
 class Watch:
@@ -81,9 +85,10 @@ class Recorder:
     to the interval where it was taken.
     """
 
-    def __init__(self, log: RunLog, run_id: int):
+    def __init__(self, log: RunLog, run_id: int, scene: SceneRecorder | None = None):
         self.log = log
         self.run_id = run_id
+        self.scene = scene
         self.landmarks: dict[str, list[float]] = {}
         self.action_status: dict[str, str] = {}
         self.last_snapshot: dict[str, Any] = {}
@@ -98,12 +103,18 @@ class Recorder:
         if final or time.monotonic() >= self._next_structure:
             self._structure(loop, step)
         self.log.log_step(self.run_id, step)
+        self._scene_rows()
         self.log.flush()
 
     def finish(self, loop: RunLoop) -> None:
         """Log the structure at the last logged step."""
         self._structure(loop, loop.t)
+        self._scene_rows()
         self.log.flush()
+
+    def _scene_rows(self) -> None:
+        if self.scene is not None:
+            self.log.log_scene(self.scene.take_rows())
 
     def _structure(self, loop: RunLoop, step: int) -> None:
         started = time.monotonic()
@@ -191,12 +202,18 @@ def _open_view(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> Any:
 
 
 def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch) -> str:
-    recorder = Recorder(log, spec.run_id)
+    scene = _scene_recorder(spec, loop, log)
+    recorder = Recorder(log, spec.run_id, scene)
+    pacer = Pacer(lambda: _pace(log, spec.run_id))
     checkpointed_at: list[int] = []
+    world, agent = loop.world, loop.agent
 
-    def should_stop() -> bool:
+    def should_stop() -> bool:  # called before every step: the state after the last one
+        if scene is not None:
+            scene.capture(agent.t, world, agent)
         if view is not None and view.due():
             view.update(loop.world, loop.reading, _focus(loop))
+        pacer.wait()
         return watch()
 
     def on_evaluation(step: int, result: Any) -> None:
@@ -217,10 +234,27 @@ def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch
         )
     except StopRequested:
         pass  # an evaluation left half way: not logged; the run stops at its step
+    if scene is not None:
+        scene.capture(agent.t, world, agent)  # the last step (the loop ends before a look)
     _final_progress(loop, recorder)
     if not checkpointed_at or checkpointed_at[-1] != loop.t:
         _final_checkpoint(spec, loop, log)  # finished, stopped or orphaned: resumable
     return watch.reason or "finished"
+
+
+def _scene_recorder(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> SceneRecorder | None:
+    """The scene recorder, when asked for and the world can be recorded; a resumed run first
+    drops the record after its checkpoint's step (it is run again)."""
+    if not spec.record or not hasattr(loop.world, "block_pose"):
+        return None
+    if spec.resume:
+        log.forget_scene(spec.run_id, after=loop.t)
+    return SceneRecorder(spec.run_id)
+
+
+def _pace(log: RunLog, run_id: int) -> float | None:
+    row = log.db.execute("select pace from runs where id = ?", [run_id]).fetchone()
+    return float(row[0]) if row and row[0] else None
 
 
 class StopRequested(Exception):

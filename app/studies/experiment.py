@@ -291,6 +291,7 @@ def run_agent(task: AgentTask) -> dict:
 def _resume_and_drive(log, run_id: int, task: AgentTask) -> str:
     """Build the loop from the run's latest checkpoint (if any), run it; its final status."""
     from app.runs.loop import RunLoop
+    from app.runs.record import SceneRecorder
     from app.runs.worker import Watch
 
     checkpoint_dir = Path(task.checkpoint_root) / f"run-{run_id}"
@@ -301,20 +302,35 @@ def _resume_and_drive(log, run_id: int, task: AgentTask) -> str:
         log.update_run(run_id, pid=os.getpid(), checkpoint=str(checkpoint_dir), step=loop.t)
         log.set_status(run_id, "running")
 
+        scene = SceneRecorder(run_id) if hasattr(loop.world, "block_pose") else None
+        if scene is not None:
+            log.forget_scene(run_id, after=loop.t)
+        watch = Watch(_STOP, _PARENT)
+
+        def should_stop() -> bool:
+            if scene is not None:
+                scene.capture(loop.agent.t, loop.world, loop.agent)
+            return watch()
+
         def on_progress(snapshot: dict) -> None:
             log.log_metrics(run_id, snapshot)
+            if scene is not None:
+                log.log_scene(scene.take_rows())
             log.update_run(run_id, step=int(snapshot["step"]))  # flushes the metrics row too
 
         if loop.t > 0:
             on_progress(loop.snapshot())
         loop.run(
-            should_stop=Watch(_STOP, _PARENT),
+            should_stop=should_stop,
             on_progress=on_progress,
             progress_every=math.gcd(task.log_every, task.config.evaluate_every),
             on_evaluation=lambda step, result: log.log_evaluation(run_id, step, result),
             on_checkpoint=lambda path: prune_checkpoints(checkpoint_dir, task.keep_checkpoints),
         )
         status = "finished" if loop.t >= config.steps else "interrupted"
+        if scene is not None:
+            scene.capture(loop.agent.t, loop.world, loop.agent)
+            log.log_scene(scene.take_rows())
         log.update_run(run_id, step=loop.t)
         log.set_status(run_id, status)
         return status

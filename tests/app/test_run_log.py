@@ -44,6 +44,7 @@ def test_connect_uses_wal_and_creates_every_table(tmp_path):
         "landmark_changes",
         "action_changes",
         "structures",
+        "scene_chunks",
         "sqlite_sequence",
     }  # runs' ids are AUTOINCREMENT: never handed out twice
     assert database["metrics"].pks == ["run_id", "step"]
