@@ -74,7 +74,7 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="override a Params field, e.g. --set replay_history=true (repeatable)",
+        help="override a Params field, e.g. --set rest_ends_wait=false (repeatable)",
     )
 
 
@@ -93,7 +93,7 @@ def add_episode_end_argument(parser: argparse.ArgumentParser) -> None:
 
 def parse_overrides(overrides, base=None):
     """``Params`` with the ``NAME=VALUE`` overrides applied (values in JSON; text fields may
-    be bare: ``plan_choice=state``); a bad name or value is a :class:`CommandError`."""
+    be bare: ``action_choice=iac``); a bad name or value is a :class:`CommandError`."""
     import json
 
     from qlap.params import Params

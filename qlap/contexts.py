@@ -57,8 +57,6 @@ def choose_context_variable(
     min_count: int,
     min_entropy_gain: float,
     min_reliability_gain: float,
-    min_evidence: float = 0.0,
-    needs_reliability_gain: bool = False,
 ) -> ContextChoice | None:
     """Pick the candidate that most improves the DBN, if any improves it enough (§4).
 
@@ -68,10 +66,7 @@ def choose_context_variable(
     that started later (a revealed variable) is judged on the same trials.  The candidate
     that lowers the entropy most wins (ranked by the rise in brel instead, a rare context
     value with a high rel such as "the block is already moving" beat the causes); it
-    qualifies when one gain reaches its threshold and the evidence, trials × entropy drop in
-    nats (half the likelihood-ratio statistic), reaches ``min_evidence``.  With
-    ``needs_reliability_gain`` only the rise in brel qualifies (over values with at least
-    ``min_count`` trials), so a drop in entropy on a handful of trials does not.
+    qualifies when one gain reaches its threshold and the entropy does not rise.
     """
     trials = counts[..., TRIALS].astype(float)
     successes = counts[..., SUCCESSES].astype(float)
@@ -83,15 +78,11 @@ def choose_context_variable(
     new_brel = best_reliability(successes, trials, min_count, axis=(0, 2))
     entropy_gain = base_entropy - new_entropy
     reliability_gain = new_brel - base_brel
-    evidence = base_trials.sum(axis=0) * entropy_gain * np.log(2.0)
     qualifies = (
         allowed
         & (base_trials.sum(axis=0) > 0)
-        & (evidence >= min_evidence)
-        & (
-            (reliability_gain >= min_reliability_gain)
-            | (~needs_reliability_gain & (entropy_gain >= min_entropy_gain))
-        )
+        & (entropy_gain >= 0.0)  # never a candidate that makes the CPT less certain
+        & ((reliability_gain >= min_reliability_gain) | (entropy_gain >= min_entropy_gain))
     )
     if not qualifies.any():
         return None

@@ -16,17 +16,6 @@ from dataclasses import dataclass
 NEVER = -(10**18)
 
 
-def sided(event: int, from_above: bool) -> int:
-    """The id under which ``event`` is counted when its variable entered the value from below
-    (``from_above`` False) or from above: negative, so it never clashes with an event id."""
-    return -(2 * event + 1 + int(from_above))
-
-
-def unsided(event: int) -> int:
-    """The event a (possibly sided) id stands for."""
-    return event if event >= 0 else (-event - 1) // 2
-
-
 @dataclass(frozen=True)
 class PairCandidate:
     """A pair ``E1 ⇒ E2`` with its counts and probabilities (§3 rules 1–2)."""
@@ -58,12 +47,8 @@ class PairStatistics:
     (when it appeared or its statistics last restarted) from which ``P(soon E)`` is counted.
     """
 
-    def __init__(
-        self, window: int, variable_of: Callable[[int], str], sided_events: bool = False
-    ) -> None:
+    def __init__(self, window: int, variable_of: Callable[[int], str]) -> None:
         self.window = window
-        self.sided_events = sided_events
-        """Whether :meth:`update` gets sided followers; restarts then cover them as well."""
         self.variable_of = variable_of
         self.occurrences: dict[int, int] = {}
         self.soon_steps: dict[int, int] = {}
@@ -72,10 +57,6 @@ class PairStatistics:
         # n(E1) at the moment E2's variable restarted, so n(E1 ∧ soon E2) has the right base.
         self.baselines: dict[tuple[str, int], int] = {}
         self.start: dict[str, int] = {}
-        # Restarts of single events (a landmark split one interval): per restarted event its
-        # start step, and n(E1) at that moment per (restarted E2, E1).
-        self.event_start: dict[int, int] = {}
-        self.event_baselines: dict[tuple[int, int], int] = {}
         self.pending: deque[_Occurrence] = deque()
         self.now = 0
 
@@ -83,15 +64,11 @@ class PairStatistics:
         """Count ``name``'s events from step ``t`` on (a new or revealed variable)."""
         self.start[name] = t
 
-    def update(self, t: int, events: Iterable[int], followers: Iterable[int] = ()) -> None:
-        """Account for the events that happened at step ``t`` (steps must increase).
-
-        ``followers``: events counted only as consequents (``n(soon E)`` and
-        ``n(E1 ∧ soon E)``), never as antecedents: the sided events of
-        :attr:`Params.sided_pairs`."""
+    def update(self, t: int, events: Iterable[int]) -> None:
+        """Account for the events that happened at step ``t`` (steps must increase)."""
         self.now = t
         events = list(events)
-        for event in (*events, *followers):
+        for event in events:
             self._count_soon(t, event)
             for occurrence in self.pending:
                 if occurrence.time < t and occurrence.variable != self.variable_of(event):
@@ -101,7 +78,7 @@ class PairStatistics:
         self._resolve(t)
 
     def _start_of(self, event: int) -> int:
-        return max(self.start.get(self.variable_of(event), 0), self.event_start.get(event, 0))
+        return self.start.get(self.variable_of(event), 0)
 
     def _count_soon(self, t: int, event: int) -> None:
         first_new = max(t - self.window, self.last_time.get(event, NEVER), self._start_of(event))
@@ -122,11 +99,7 @@ class PairStatistics:
 
     def antecedent_count(self, e1: int, e2: int) -> int:
         """Occurrences of ``e1`` that count towards the pair ``(e1, e2)``."""
-        baseline = max(
-            self.baselines.get((self.variable_of(e2), e1), 0),
-            self.event_baselines.get((e2, e1), 0),
-        )
-        return self.count(e1) - baseline
+        return self.count(e1) - self.baselines.get((self.variable_of(e2), e1), 0)
 
     def base_probability(self, event: int) -> float:
         """``P(soon E)``: the fraction of counted steps with ``E`` in their window."""
@@ -175,49 +148,11 @@ class PairStatistics:
         for occurrence in self.pending:
             occurrence.followers = {e for e in occurrence.followers if self.variable_of(e) != name}
         self.start[name] = t + 1
-        self.event_start = {e: n for e, n in self.event_start.items() if e not in on_variable}
-        self.event_baselines = {
-            key: n
-            for key, n in self.event_baselines.items()
-            if key[0] not in on_variable and key[1] not in on_variable
-        }
-
-    def restart_events(self, gone: set[int], new: set[int], t: int) -> None:
-        """Forget every statistic involving the events in ``gone`` (the event of an interval a
-        landmark split at ``t``: it never happens again) and count the events in ``new`` (the
-        parts of that interval) from ``t + 1`` on; the other events of the variable keep their
-        statistics (:attr:`Params.landmark_restarts` = "interval")."""
-        if self.sided_events:
-            gone = gone | {sided(e, above) for e in gone for above in (False, True)}
-            new = new | {sided(e, above) for e in new for above in (False, True)}
-        both = gone | new
-        self.pairs = {
-            pair: n for pair, n in self.pairs.items() if pair[0] not in both and pair[1] not in both
-        }
-        for event in both:
-            self.occurrences.pop(event, None)
-            self.soon_steps.pop(event, None)
-            self.last_time.pop(event, None)
-            self.event_start.pop(event, None)
-        self.baselines = {key: n for key, n in self.baselines.items() if key[1] not in both}
-        self.event_baselines = {
-            key: n
-            for key, n in self.event_baselines.items()
-            if key[0] not in both and key[1] not in both
-        }
-        for event in new:
-            self.event_start[event] = t + 1
-            for e1, n in self.occurrences.items():
-                self.event_baselines[(event, e1)] = n
-        self.pending = deque(o for o in self.pending if o.event not in both)
-        for occurrence in self.pending:
-            occurrence.followers -= both
 
     def to_state(self) -> dict:
         """JSON-ready state (keys flattened to lists)."""
         return {
             "window": self.window,
-            "sided_events": self.sided_events,
             "now": self.now,
             "occurrences": sorted(self.occurrences.items()),
             "soon_steps": sorted(self.soon_steps.items()),
@@ -225,15 +160,13 @@ class PairStatistics:
             "pairs": [[a, b, n] for (a, b), n in sorted(self.pairs.items())],
             "baselines": [[v, e, n] for (v, e), n in sorted(self.baselines.items())],
             "start": sorted(self.start.items()),
-            "event_start": sorted(self.event_start.items()),
-            "event_baselines": [[a, b, n] for (a, b), n in sorted(self.event_baselines.items())],
             "pending": [[o.time, o.event, o.variable, sorted(o.followers)] for o in self.pending],
         }
 
     @classmethod
     def from_state(cls, data: dict, variable_of: Callable[[int], str]) -> PairStatistics:
         """Rebuild from :meth:`to_state`."""
-        stats = cls(int(data["window"]), variable_of, bool(data.get("sided_events", False)))
+        stats = cls(int(data["window"]), variable_of)
         stats.now = int(data["now"])
         stats.occurrences = {int(e): int(n) for e, n in data["occurrences"]}
         stats.soon_steps = {int(e): int(n) for e, n in data["soon_steps"]}
@@ -241,10 +174,6 @@ class PairStatistics:
         stats.pairs = {(int(a), int(b)): int(n) for a, b, n in data["pairs"]}
         stats.baselines = {(str(v), int(e)): int(n) for v, e, n in data["baselines"]}
         stats.start = {str(v): int(n) for v, n in data["start"]}
-        stats.event_start = {int(e): int(n) for e, n in data.get("event_start", [])}
-        stats.event_baselines = {
-            (int(a), int(b)): int(n) for a, b, n in data.get("event_baselines", [])
-        }
         for time, event, variable, followers in data["pending"]:
             occurrence = _Occurrence(int(time), int(event), str(variable))
             occurrence.followers = {int(f) for f in followers}

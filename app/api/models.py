@@ -98,7 +98,7 @@ class RunCreate(BaseModel):
         default_factory=dict,
         max_length=200,
         description="QLAP parameters to change (qlap.params.Params fields), e.g. "
-        '{"replay_history": true, "plan_choice": "state"}; numbers finite and within range '
+        '{"min_pair_lift": 2, "action_choice": "iac"}; numbers finite and within range '
         "(fractions in [0, 1], counts and sizes positive)",
     )
 

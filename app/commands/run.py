@@ -5,7 +5,7 @@ Prints a progress bar (steps/s, DBNs, closed actions) on stderr and a summary at
 
     qlap run --steps 150000 --seed 0 --evaluate-every 10000
     qlap run --steps 300000 --hidden bang,z_f --reveal-at 150000 --checkpoint-dir runs/t0
-    qlap run --steps 150000 --seed 3 --set replay_history=true --set plan_choice=state
+    qlap run --steps 150000 --seed 3 --set rest_ends_wait=false --set action_choice=iac
 """
 
 from __future__ import annotations

@@ -59,13 +59,12 @@ def judge(
     """Every pair in the agent's statistics with that consequent and/or antecedent, with its
     counts, the rules that block it and a verdict in words, most probable first."""
     from qlap.model import PAIR_EXISTS, PAIR_RESTRICTION_1
-    from qlap.statistics import unsided
 
     model = agent.model
     predicted = {d.consequent for d in model.dbns.values() if d.sufficiently_deterministic}
     rows = []
     for pair in model.pairs.candidates():
-        e2_id = unsided(pair.consequent)
+        e2_id = pair.consequent
         if consequent is not None and e2_id != consequent:
             continue
         if antecedent is not None and pair.antecedent != antecedent:

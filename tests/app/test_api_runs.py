@@ -178,9 +178,9 @@ def test_stop_and_delete_of_unknown_run_are_404(client):
         ({"episode_end": "never"}, "episode_end", "'task' or 'moved'"),
         ({"colour": "red"}, "colour", "Extra inputs are not permitted"),
         (
-            {"params": {"plan_choice": "greedy"}},
+            {"params": {"action_choice": "greedy"}},
             "params",
-            "plan_choice must be one of 'success', 'state', not 'greedy'",
+            "action_choice must be one of 'random', 'iac', not 'greedy'",
         ),
         ({"params": {"no_such": 1}}, "params", "unknown parameter 'no_such'"),
         ({"params": {"soon_window": "ten"}}, "params", "bad value for soon_window: 'ten'"),
@@ -319,6 +319,6 @@ def test_params_reach_the_run_config():
     from app.api.models import RunCreate
     from app.api.runs import run_config
 
-    config = run_config(RunCreate(params={"replay_history": True, "plan_choice": "state"}))
-    assert (config.params.replay_history, config.params.plan_choice) == (True, "state")
+    config = run_config(RunCreate(params={"rest_ends_wait": False, "action_choice": "iac"}))
+    assert (config.params.rest_ends_wait, config.params.action_choice) == (False, "iac")
     assert run_config(RunCreate()).params == run_config(RunCreate(params={})).params

@@ -300,7 +300,7 @@ def test_set_changes_the_study_config_and_a_bad_one_is_refused(tiny, capsys):
                 "--name",
                 "tiny",
                 "--set",
-                "replay_history=true",
+                "rest_ends_wait=false",
             ]
         )
         == 2
@@ -316,9 +316,9 @@ def test_set_changes_the_study_config_and_a_bad_one_is_refused(tiny, capsys):
                 "--name",
                 "other",
                 "--set",
-                "plan_choice=greedy",
+                "action_choice=greedy",
             ]
         )
         == 2
     )
-    assert "plan_choice must be one of 'success', 'state', not 'greedy'" in capsys.readouterr().err
+    assert "action_choice must be one of 'random', 'iac', not 'greedy'" in capsys.readouterr().err

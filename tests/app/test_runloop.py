@@ -273,26 +273,26 @@ def test_qlap_run_set_overrides_a_parameter_and_names_bad_ones(tmp_path, capsys)
             "--checkpoint-every",
             "300",
             "--set",
-            "plan_choice=state",
+            "action_choice=iac",
             "--set",
-            "replay_history=true",
+            "rest_ends_wait=false",
             "--set",
-            "follow_through_steps=2",
+            "persistent_context_steps=20",
             "--quiet",
         ]
     )
     assert code == 0
     params = Agent.load(tmp_path / "step-300").params
-    assert (params.plan_choice, params.replay_history, params.follow_through_steps) == (
-        "state",
-        True,
-        2,
+    assert (params.action_choice, params.rest_ends_wait, params.persistent_context_steps) == (
+        "iac",
+        False,
+        20,
     )
     capsys.readouterr()
     for item, message in (
-        ("plan_choice=greedy", "plan_choice must be one of 'success', 'state', not 'greedy'"),
+        ("action_choice=greedy", "action_choice must be one of 'random', 'iac', not 'greedy'"),
         ("no_such=1", "unknown parameter 'no_such'"),
-        ("replay_history=3", "bad value for replay_history: 3 (a bool like False)"),
+        ("rest_ends_wait=3", "bad value for rest_ends_wait: 3 (a bool like True)"),
         ("soon_window=abc", "bad value for soon_window: 'abc' (a int like 10)"),
         ("soon_window=2.5", "bad value for soon_window: 2.5 (a int like 10)"),
     ):

@@ -75,7 +75,7 @@ def test_out_of_range_ids_in_writes_are_422(client):
             {"params": {"min_pair_lift": -1.0}},
             "params: Value error, min_pair_lift must be at least 0",
         ),
-        ({"params": {"replay_history": 1}}, "params: Value error, bad value for replay_history"),
+        ({"params": {"rest_ends_wait": 1}}, "params: Value error, bad value for rest_ends_wait"),
     ],
 )
 def test_wrong_configs_are_422_naming_the_field(client, config, words):

@@ -7,7 +7,7 @@ period and the babbling phase are scaled down.
 """
 
 import math
-from dataclasses import fields, replace
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -24,18 +24,12 @@ X_UP = Event("x'", 0.0, math.inf)
 X_DOWN = Event("x'", -math.inf, 0.0)
 LIGHT_OFF = Event("light", 0.0, 0.0)
 
-# The perception layer gates new context variables by evidence; the switch's DBNs need the
-# context `light` within a few scaled-down periods, so the gate is opened here where it exists.
-_OPEN_GATES = {
-    name: 0.0 for name in ("min_context_evidence",) if name in {f.name for f in fields(Params)}
-}
 FAST = replace(
     Params(),
     learning_period=500,
     babble_only_steps=3000,
     min_landmark_gain=10.0,  # no context landmarks
     min_event_landmark_probability=1.1,  # no event landmarks
-    **_OPEN_GATES,
 )
 
 
@@ -372,19 +366,6 @@ def test_evaluation_on_a_world_whose_bang_is_the_switch():
     assert agent.t == 20_000  # the agent itself did not move on
 
 
-def test_excluding_effects_at_the_cause_end_still_learns_the_two_level_action():
-    """count_cause_end_effects=False (README, "Named variants") changes what counts as an
-    effect, not what the agent can learn here."""
-    agent = Agent(Line.variables, replace(FAST, count_cause_end_effects=False), seed=5)
-    live(agent, Line(), 20_000)
-    up = agent.action("qa(x', (0, +∞))")
-    assert up is not None and up.status(agent.params) == CLOSED
-    off = agent.action("qa(light, 0)")
-    assert off is not None and off.successes >= 5
-    assert X_DOWN in {agent.plans[p].antecedent for p in off.plans}
-    assert agent.counters.total["qa(x', (-∞, 0))"]["subaction"] > 0
-
-
 class Pinned(Line):
     """The line world with the point stuck at its end: no command moves it."""
 
@@ -494,33 +475,13 @@ def test_persistent_contexts_find_plans_whose_best_context_value_does_not_last()
         assert agent._unreachable_plans() == doomed  # x high held 12 < 30 steps, or 35
 
 
-def test_follow_through_holds_the_motors_after_an_exploration_action_completes():
-    agent = Agent(Line.variables, replace(FAST, follow_through_steps=3), seed=5)
-    world = Line()
-    reading = live(agent, world, 4000)
-    for _ in range(20000):
-        motors = agent.step(reading)
-        reading = world.step(motors)
-        if agent.follow_until is not None:
-            break
-    assert agent.follow_until == agent.t + 3 and agent.stack == [] and agent.babble is None
-    held = []
-    for _ in range(2):
-        out = agent.step(reading)
-        reading = world.step(out)
-        held.append((out == motors, agent.stack == [], agent.babble is None))
-    assert held == [(True, True, True), (True, True, True)]
-    agent.step(reading)
-    assert agent.follow_until is None and (agent.stack != [] or agent.babble is not None)
-
-
-def test_follow_through_off_by_default_starts_the_next_action_at_once():
+def test_the_next_exploration_action_starts_as_soon_as_one_completes():
     agent = Agent(Line.variables, FAST, seed=5)
     world = Line()
     reading = live(agent, world, 4000)
     for _ in range(2000):
         reading = world.step(agent.step(reading))
-        assert agent.follow_until is None and (agent.stack != [] or agent.babble is not None)
+        assert agent.stack != [] or agent.babble is not None
 
 
 def _plan_starts(params, steps=20000, seed=5):
@@ -542,195 +503,6 @@ def _plan_starts(params, steps=20000, seed=5):
     live(agent, Line(), steps)
     agent.holding_starts = holding
     return agent, seen
-
-
-def test_plans_start_only_inside_their_initiation_set():
-    free_agent, free = _plan_starts(FAST)
-    assert len(free) > 100 and min(free) < 0.4  # QLAP.md §6: plans start anywhere
-    assert sum(free_agent.holding_starts) > 10
-    params = replace(FAST, plan_initiation_reliability=0.4, plan_choice="state")
-    agent, gated = _plan_starts(params)
-    assert len(gated) > 100 and min(gated) >= 0.4
-    # nor while a non-motor antecedent already holds (its event cannot happen then)
-    assert len(agent.holding_starts) > 20 and not any(agent.holding_starts)
-    up = agent.action("qa(x', (0, +∞))")
-    assert up is not None and up.status(agent.params) == CLOSED
-
-
-class Bell:
-    """A motor ``w`` sets a switch ``s`` (on while ``w > 0``); a bell ``ring``s on the step after
-    motor ``u`` turns positive, but only while the switch is on: ringing it from a state with the
-    switch off takes setting up the context (``s``) first."""
-
-    variables = (
-        VariableSpec("u", "motor", -1.0, 1.0),
-        VariableSpec("w", "motor", -1.0, 1.0),
-        VariableSpec("s", "nominal", 0.0, 1.0, (0.0, 1.0)),
-        VariableSpec("ring", "nominal", 0.0, 1.0, (0.0, 1.0)),
-    )
-
-    def reset(self, seed=None):
-        self.u = self.w = self.s = self.ring = 0.0
-        return self._read()
-
-    def step(self, motors):
-        u, w = float(motors["u"]), float(motors["w"])
-        self.ring = float(self.s > 0 and u > 0 and self.u <= 0)
-        self.u, self.w, self.s = u, w, float(w > 0)
-        return self._read()
-
-    def reveal(self, names):
-        pass
-
-    def _read(self):
-        return {"u": self.u, "w": self.w, "s": self.s, "ring": self.ring}
-
-
-def _bell(**variant):
-    agent = Agent(Bell.variables, replace(FAST, **variant), seed=5)
-    live(agent, Bell(), 20000)
-    return agent
-
-
-def test_context_lookahead_starts_q_at_the_value_of_setting_up_the_context_first():
-    gated = dict(plan_initiation_reliability=0.4, plan_choice="state")
-    agent = _bell(**gated, context_lookahead=True)
-    action = agent.action("qa(ring, 1)")
-    assert action.status(agent.params) == CLOSED and action.success_rate > 0.9
-    [plan_id] = action.plans
-    plan, dbn = agent.plans[plan_id], agent.model.dbns[plan_id]
-    assert plan.antecedent == Event("u", 0.0, math.inf) and dbn.context == ("w", "s")
-    # from w at rest with the switch off, turning the switch on first is worth
-    # 10 · 0.95^10 · rel(w at rest, switch on) · success(qa(s, 1)), as is starting w
-    off = (1, 0)
-    switch_on = agent.actions[Event("s", 1.0, 1.0)]
-    setups = agent._setup_values(dbn, off)()
-    assert setups[switch_on.goal] == pytest.approx(
-        10 * 0.95**10 * dbn.estimate((1, 1)) * switch_on.success_rate
-    )
-    assert setups[Event("w", 0.0, math.inf)] == pytest.approx(10 * 0.95**10 * dbn.estimate((2, 0)))
-    assert Event("s", 0.0, 0.0) not in setups  # the switch is already off
-    # the plan learned from there: started with the switch off, it rings 9 times in 10,
-    # against 7 in 10 without the look ahead
-    won, tried = plan.record_by_state[off]
-    assert tried > 300 and won / tried > 0.9
-    alone = _bell(**gated)
-    [alone_id] = [
-        p for p in alone.action("qa(ring, 1)").plans if alone.plans[p].antecedent == plan.antecedent
-    ]
-    won, tried = alone.plans[alone_id].record_by_state[off]
-    assert tried > 100 and won / tried < 0.8
-
-
-class Gong:
-    """A motor moves a point along [0, 6]; a gong sounds on the step after the point passes 2
-    going up (never coming down), and the point is then put back at 5 (as a block is replaced).
-    So "x enters (2, 4)" is followed by the gong from below only, and from where the point is
-    put back a plan through that event must first take it below 2."""
-
-    variables = (
-        VariableSpec("u", "motor", -1.0, 1.0),
-        VariableSpec("x", "continuous", 0.0, 6.0),
-        VariableSpec("gong", "nominal", 0.0, 1.0, (0.0, 1.0)),
-    )
-
-    def reset(self, seed=None):
-        self.x, self.u, self.gong, self.passed = 5.0, 0.0, 0.0, False
-        return self._read()
-
-    def step(self, motors):
-        self.u = float(motors["u"])
-        if self.gong:
-            self.x = 5.0
-        before = self.x
-        self.x = min(6.0, max(0.0, self.x + 0.3 * self.u))
-        self.gong, self.passed = float(self.passed), before <= 2.0 < self.x
-        return self._read()
-
-    def reveal(self, names):
-        pass
-
-    def _read(self):
-        return {"u": self.u, "x": self.x, "gong": self.gong}
-
-
-U_MINUS = Event("u", -math.inf, 0.0)
-X_BELOW = Event("x", -math.inf, 2.0)
-X_MIDDLE = Event("x", 2.0, 4.0)
-GONG = Event("gong", 1.0, 1.0)
-
-
-def _gong(steps=30000, seed=7, **variant):
-    """The Gong world with landmarks 2 and 4 on x and, handed to the agent, the plans that move
-    the point (``qa(x', ±)``, ``qa(x, (−∞, 2))``, ``qa(x, (2, 4))``) and ``qa(gong, 1)``
-    through ``x→(2, 4)``; the agent then lives ``steps`` steps."""
-    agent = Agent(Gong.variables, replace(FAST, context_lookahead=True, **variant), seed=seed)
-    agent.model.add_landmark("x", 2.0, t=0)
-    agent.model.add_landmark("x", 4.0, t=0)
-    for layer in (((U_PLUS, X_UP), (U_MINUS, X_DOWN)), ((X_DOWN, X_BELOW), (X_UP, X_MIDDLE))):
-        for antecedent, consequent in layer:
-            _deterministic_dbn(agent, antecedent, consequent, 19, 20)
-        agent._make_plans(0)
-        for _, consequent in layer:
-            for _ in range(10):
-                agent.actions[consequent].record(True, agent.params)
-    gong = _deterministic_dbn(agent, X_MIDDLE, GONG, 18, 20)
-    agent._make_plans(0)
-    assert gong.id in agent.plans
-    live(agent, Gong(), steps)
-    return agent, gong.id
-
-
-def test_approach_side_reads_the_antecedents_direction_as_the_side_it_will_come_from():
-    agent, plan_id = _gong(approach_side=True)
-    plan, dbn = agent.plans[plan_id], agent.model.dbns[plan_id]
-    # the DBN learned its side: pushed up into (2, 4) the gong follows, pushed up while still
-    # coming down (from above) it hardly does
-    assert dbn.context == ("u", "x'")
-    assert dbn.rel((2, 0)) < 0.1 and dbn.rel((2, 2)) > 0.95
-    # put back at 5 and at rest (x' = 0), the option reads x' as "−": x can only come down
-    world = Gong()
-    reading = world.reset()
-    agent.step(reading)
-    agent.step(world.step({"u": 0.0}))
-    assert agent.model.value("x'") == 1 and agent.model.value("x") == 4
-    assert agent._plan_state(dbn)[1] == 0
-    # so taking x below 2 first joins the subactions, and the plan learned to do that
-    assert X_BELOW in agent._subactions(plan)
-    assert plan.successes / plan.attempts > 0.6
-    alone, alone_id = _gong()
-    alone_plan = alone.plans[alone_id]
-    assert X_BELOW not in alone._subactions(alone_plan)
-    assert alone_plan.successes / alone_plan.attempts < 0.45
-
-
-def test_min_plan_lift_keeps_a_context_that_brings_the_effect_anyway_from_making_a_plan():
-    from tests.qlap.test_replay import BANG, CHUTE_SPECS, LAMP, U_UP, chute, with_context
-
-    made = {}
-    for lift in (0.0, 1.5):
-        # persistent_contexts off: "in the air" lasts a few steps, so it alone refuses the bang
-        agent = Agent(
-            CHUTE_SPECS, replace(FAST, min_plan_lift=lift, persistent_contexts=False), seed=0
-        )
-        chute(50, agent.model)
-        model = agent.model
-        values = np.zeros(len(model.order), dtype=np.int64)
-        continuous = np.full(len(model.learnable), np.nan)
-        falling = model._create_dbn(U_UP, BANG, 2000)
-        for in_air in (0, 1):
-            values[model.column["air"]] = in_air
-            for _ in range(20):
-                falling.record((), values.copy(), continuous, bool(in_air))
-        with_context(model, falling, "air")
-        assert falling.table() == {(0,): (0, 20), (1,): (20, 20)}
-        _deterministic_dbn(agent, U_UP, LAMP, 20, 20)
-        agent._make_plans(2000)
-        made[lift] = {agent.plans[p].goal for p in agent.plans}
-    # in the air the bang follows soon on every step without u (rate 1.0 over 250 steps):
-    # rel 0.95 is no cause there; the lamp never lights without u
-    assert made[0.0] == {BANG, LAMP}
-    assert made[1.5] == {LAMP}
 
 
 def test_probe_calls_an_action_again_and_again_beside_babbling(grown):

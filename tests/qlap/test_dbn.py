@@ -232,22 +232,6 @@ def test_candidate_column_is_recounted_in_the_new_quantity_space():
     assert counts[0, 0, :, 0].tolist() == [5, 0, 0]  # the other column is untouched
 
 
-def test_choose_context_variable_on_a_handful_of_trials_needs_a_rise_in_brel_when_asked():
-    # 14 trials, 1 success; variable 0 puts the success alone in a value of its own
-    counts = np.zeros((1, 1, 2, 2), dtype=np.int64)
-    counts[0, 0, :, 0] = [1, 13]
-    counts[0, 0, :, 1] = [1, 0]
-    choice = choose_context_variable(counts, np.array([True]), 10, 0.05, 0.05)
-    assert choice.variable == 0 and choice.entropy_gain >= 0.05  # QLAP.md §4: entropy qualifies
-    assert choice.entropy_gain == pytest.approx(0.150, abs=0.001)
-    assert choice.reliability == pytest.approx(1 / 15)  # the 13-trial value; brel fell
-    assert choose_context_variable(counts, np.array([True]), 10, 0.05, 0.05, 0.0, True) is None
-    # with 20 trials in the good value, 15 of them successes, brel rises and it qualifies
-    counts[0, 0, 0] = [20, 15]
-    choice = choose_context_variable(counts, np.array([True]), 10, 0.05, 0.05, 0.0, True)
-    assert choice.variable == 0 and choice.reliability == pytest.approx(16 / 22)
-
-
 def test_estimate_backs_off_to_the_sub_context_with_enough_trials():
     dbn = DBN(0, MOTOR_UP, LIGHT_ON, 0, 2, 3, 1, 10, 0.75, 10)
     dbn.context = ("a", "b")
@@ -280,22 +264,6 @@ def test_estimate_backs_off_to_the_sub_context_with_enough_trials():
     assert dbn.estimate((0, 1)) == pytest.approx(7 / 14)
 
 
-def test_record_many_is_recording_the_trials_one_at_a_time():
-    rng = np.random.default_rng(3)
-    values = rng.integers(0, 3, size=(37, 2))
-    continuous = rng.normal(size=(37, 1)).astype(np.float32)
-    successes = rng.random(37) < 0.4
-    one, many = (DBN(0, MOTOR_UP, LIGHT_ON, 0, 2, 3, 1, 10, 0.75, 10) for _ in range(2))
-    for v, c, s in zip(values, continuous, successes, strict=True):
-        one.record((), v, c, bool(s))
-    many.record_many((), values, continuous, successes)
-    assert many.table() == one.table() == {(): (int(successes.sum()), 37)}
-    assert many.recorded == one.recorded == 37
-    assert np.array_equal(many.candidate_counts(), one.candidate_counts())
-    (v1, l1), (v2, l2) = one.filled_samples(), many.filled_samples()
-    assert np.array_equal(l1, l2) and len(l1) == 10 and np.array_equal(v1, v2)
-
-
 PRECURSOR_SPECS = [VariableSpec("u", "motor", -1, 1)] + [
     VariableSpec(n, "nominal", 0, 1, SWITCH) for n in ("light", "w", "f")
 ]
@@ -320,18 +288,3 @@ def precursor_world(steps, seed, start=1):
         if f == 1.0 and rng.random() < 0.2:
             light = 1.0
         yield {"light": light, "w": w, "f": f}, {"u": u}
-
-
-@pytest.mark.parametrize(("causal", "context"), [(0.0, ("f",)), (1.5, ("w",))])
-def test_a_context_whose_reliable_value_brings_the_effect_anyway_is_set_aside(causal, context):
-    model = drive(
-        Model(PRECURSOR_SPECS, Params(causal_contexts=causal)), precursor_world(4000, seed=3)
-    )
-    dbn = model._create_dbn(MOTOR_UP, LIGHT_ON, 4000)
-    drive(model, precursor_world(4000, seed=4, start=4001), start=4001)
-    model.grow_contexts(8000)
-    # f = 1 makes the light certain (45 of 45 trials), but it pulses as often without the motor
-    assert dbn.context == context
-    assert dbn.rel((1,)) > 0.95
-    if causal:
-        assert dbn.table() == {(0,): (24, 30), (1,): (37, 37)}

@@ -101,43 +101,8 @@ def test_crossing_that_predicts_an_event_gives_an_event_landmark():
     assert model.learn_landmarks(6000).added == []  # every event is explained now
 
 
-def _threshold_model(restarts, threshold=2.0):
-    """A model of the threshold world (the light follows the motor above ``threshold``) whose
-    DBN ``motor up ⇒ light on`` has context ``x`` (landmark 2), ready for a landmark at 3."""
-    model = Model(THRESHOLD_SPECS, Params(landmark_restarts=restarts))
-    model.add_landmark("x", 2.0)
-    drive(model, threshold_world(2000, seed=0, threshold=threshold))
-    model.learn_dbns(2000)
-    drive(model, threshold_world(4000, seed=1, threshold=threshold), start=2001)
-    model.grow_contexts(6000)
-    model.learn_dbns(6000)
-    return model, model.dbn_for(MOTOR_UP, LIGHT_ON)
-
-
-def test_landmark_split_keeps_the_other_intervals_statistics_by_default():
-    model, dbn = _threshold_model("interval")
-    assert dbn.context == ("x",)
-    table = dbn.table()
-    assert sorted(table) == [(0,), (2,)]
-    low = model.events.find(Event("x", -math.inf, 2.0))
-    high = model.events.find(Event("x", 2.0, math.inf))
-    low_pairs = {pair: n for pair, n in model.pairs.pairs.items() if low in pair}
-    assert low_pairs and model.pairs.count(low) > 0 and model.pairs.count(high) > 0
-    change = model.add_landmark("x", 3.0)
-    assert change.invalidated == {Event("x", 2.0, math.inf)}
-    # the row of x < 2 is kept; the row of the split interval (2, +inf) is forgotten
-    assert dbn.table() == {(0,): table[(0,)]}
-    assert {pair: n for pair, n in model.pairs.pairs.items() if low in pair} == low_pairs
-    assert model.pairs.count(high) == 0
-    parts = [model.events.find(Event("x", *b)) for b in ((2.0, 3.0), (3.0, 3.0), (3.0, math.inf))]
-    assert None not in parts and all(model.pairs.count(e) == 0 for e in parts)
-    drive(model, threshold_world(1000, seed=2), start=6001)
-    assert set(dbn.table()) == {(0,), (2,), (4,)}
-    assert dbn.table()[(0,)][1] > table[(0,)][1]
-
-
 def test_landmark_split_deletes_dbns_on_the_interval_and_restarts_context_statistics():
-    model = Model(THRESHOLD_SPECS, Params(landmark_restarts="variable"))
+    model = Model(THRESHOLD_SPECS, Params())
     model.add_landmark("x", 2.0)
     drive(model, threshold_world(2000, seed=0))
     model.learn_dbns(2000)
@@ -222,28 +187,3 @@ def test_history_ring_buffer_is_bounded_and_in_time_order():
         1: [5, 7],
     }
     assert len(history.events) == 4
-
-
-def test_landmark_split_recounts_the_split_values_buffered_trials_when_asked():
-    # the light follows the motor above x = 3, but x's only landmark is at 2
-    model, dbn = _threshold_model("recount", threshold=3.0)
-    assert dbn.context == ("x",)
-    table = dbn.table()
-    assert sorted(table) == [(0,), (2,)] and 0.3 < dbn.rel((2,)) < 0.7
-    assert dbn.samples_written < 500  # every trial is still in the buffer
-    model.add_landmark("x", 3.0)
-    after = dbn.table()
-    # x < 2 kept as it was; the trials of (2, +inf) go to (2, 3) or (3, +inf) by their x at E1
-    assert after[(0,)] == table[(0,)]
-    assert set(after) == {(0,), (2,), (4,)}
-    assert after[(2,)][1] + after[(4,)][1] == table[(2,)][1]
-    assert after[(2,)][0] == 0 and after[(4,)][0] == after[(4,)][1]
-    # a second landmark in the upper part splits the recounted cell again, from the same buffer
-    model.add_landmark("x", 3.5)
-    again = dbn.table()
-    assert again[(2,)] == after[(2,)] and set(again) == {(0,), (2,), (4,), (6,)}
-    assert again[(4,)][1] + again[(6,)][1] == after[(4,)][1]
-    # with "interval" the split value's cells are forgotten instead
-    model, dbn = _threshold_model("interval", threshold=3.0)
-    model.add_landmark("x", 3.0)
-    assert set(dbn.table()) == {(0,)}

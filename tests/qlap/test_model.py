@@ -109,20 +109,6 @@ def test_babbling_learns_the_motor_dbns():
     assert up.brel > 0.9 and down.brel > 0.9
 
 
-def test_direction_contexts_variant_keeps_directions_out_of_contexts():
-    contexts = {}
-    for allowed in (True, False):
-        model = Model(
-            SPECS, dataclasses.replace(Params(), direction_contexts=allowed, event_landmark_lead=0)
-        )
-        run(model, pushing_world(6000, seed=1), period=2000)
-        contexts[allowed] = {
-            (str(d.antecedent), str(d.consequent)): tuple(d.context) for d in model.dbns.values()
-        }
-    assert contexts[True][("u→(0, +∞)", "x'→0")] == ("x'", "x")
-    assert contexts[False][("u→(0, +∞)", "x'→0")] == ("x",)
-
-
 @pytest.mark.parametrize(("lead", "landmark"), [(0, -3.95), (2, 4.83)])
 def test_event_landmark_lead_finds_the_level_crossed_just_before_the_event(lead, landmark):
     """bang rings in the very step x passes 5: at lead 0 the candidates are values at the ring,
@@ -136,12 +122,9 @@ def test_event_landmark_lead_finds_the_level_crossed_just_before_the_event(lead,
     assert (name, round(value, 2)) == ("x", landmark)
 
 
-@pytest.mark.parametrize(
-    ("source", "babbled", "added"),
-    [("all", False, ["x"]), ("babbling", True, ["x"]), ("babbling", False, [])],
-)
-def test_event_landmarks_from_babbling_ignore_steps_a_plan_chose(source, babbled, added):
-    model = Model(SPECS, dataclasses.replace(Params(), event_landmarks_from=source))
+@pytest.mark.parametrize(("babbled", "added"), [(True, ["x"]), (False, [])])
+def test_event_landmarks_are_learned_from_babbled_steps_only(babbled, added):
+    model = Model(SPECS, Params())
     for t, (reading, motors) in enumerate(pushing_world(4000, seed=1), start=1):
         model.sense(t, reading)
         model.act(t, motors, babbled=babbled)
@@ -238,25 +221,6 @@ def test_a_retired_pair_is_not_created_again_until_a_landmark_splits_its_event()
     assert model.retired == {down}  # a plain deletion retires nothing
 
 
-def test_sided_pairs_find_the_entry_only_one_side_makes():
-    # x enters (2, 4) from below or above about equally often; u turning positive precedes an
-    # entry (from below) soon a little more often than chance: lift 1.12 over both sides, 2.46
-    # over the entries from below
-    entry = (Event("u", 0.0, math.inf), Event("x", 2.0, 4.0))
-    found = {}
-    for sided in (False, True):
-        model = Model(SPECS, Params(sided_pairs=sided))
-        model.add_landmark("x", 2.0, t=0)
-        model.add_landmark("x", 4.0, t=0)
-        run(model, pushing_world(6000, seed=1), period=10**9)
-        found[sided] = {(d.antecedent, d.consequent) for d in model.learn_dbns(6000)}
-        if sided:
-            copy = _round_trip(model)
-            assert copy.pairs.to_state() == model.pairs.to_state()
-    assert entry not in found[False]
-    assert found[True] - found[False] == {entry}
-
-
 def test_pair_blockers_name_the_rules_of_section_3_that_keep_a_pair_out():
     from qlap.model import (
         PAIR_CLOSED,
@@ -267,13 +231,12 @@ def test_pair_blockers_name_the_rules_of_section_3_that_keep_a_pair_out():
         PAIR_RETIRED,
         PAIR_SUCCESSES,
     )
-    from qlap.statistics import unsided
 
     def blockers(model, closed=lambda event: False, counts_first=False):
         predicted = {d.consequent for d in model.dbns.values() if d.sufficiently_deterministic}
         found = {}
         for pair in model.pairs.candidates():
-            e1, e2 = model.events[pair.antecedent], model.events[unsided(pair.consequent)]
+            e1, e2 = model.events[pair.antecedent], model.events[pair.consequent]
             found[(str(e1), str(e2))] = model.pair_blockers(
                 pair, e1, e2, predicted, closed, counts_first
             )
@@ -304,20 +267,6 @@ def test_pair_blockers_name_the_rules_of_section_3_that_keep_a_pair_out():
     model.remove_dbn(model._by_pair[up], retire=True)
     closed = blockers(model, closed=lambda event: event == up[1])
     assert closed[("u→(0, +∞)", "x'→+")] == [PAIR_RETIRED, PAIR_CLOSED]
-
-
-def test_retirement_steps_let_a_retired_pair_come_back():
-    model = Model(SPECS, Params(retirement_steps=1000))
-    run(model, pushing_world(6000, seed=1), period=2000)
-    up = (Event("u", 0.0, math.inf), Event("x'", 0.0, math.inf))
-    model.remove_dbn(model._by_pair[up], retire=True)  # retired at step 6000
-    assert model.retired_at == {up: 6000}
-    copy = _round_trip(model)
-    assert copy.retired_at == {up: 6000}
-    for m in (model, copy):
-        assert up not in {(d.antecedent, d.consequent) for d in m.learn_dbns(6999)}
-        assert up in {(d.antecedent, d.consequent) for d in m.learn_dbns(7000)}
-        assert m.retired == set() and m.retired_at == {}
 
 
 REPLACEABLE_SPECS = [

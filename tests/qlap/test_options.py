@@ -115,19 +115,3 @@ def test_a_plan_that_works_elsewhere_is_not_never_reliable_on_one_value():
     for _ in range(600):
         plan.record(False, params, (0,))
     assert plan.never_reliable(10, 0.05)  # 31/654 < 0.05
-
-
-def test_q_start_takes_setup_values_for_context_subactions_on_first_visit_only():
-    plan = Plan(
-        dbn_id=1, goal=Event("y", 1.0, 1.0), antecedent=Event("u", 0.0, math.inf), context=("s",)
-    )
-    setup_on = Event("s", 1.0, 1.0)
-    calls = []
-
-    def setup():
-        calls.append(1)
-        return {setup_on: 5.6}
-
-    assert plan.values((0,), 0.2, setup) == {Event("u", 0.0, math.inf): 2.0, setup_on: 5.6}
-    assert plan.values((0,), 0.9, setup) == {Event("u", 0.0, math.inf): 2.0, setup_on: 5.6}
-    assert calls == [1]

@@ -1,4 +1,4 @@
-"""Every parameter is documented here and in the README's table (STYLE.md, "sqlite-utils")."""
+"""Every parameter is documented, in Params and in docs/parameters.md (the generated table)."""
 
 import dataclasses
 import json
@@ -9,36 +9,24 @@ import pytest
 
 from qlap.params import Params, field_docs, parameter_table
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+TABLE = Path(__file__).resolve().parents[2] / "docs" / "parameters.md"
 
 
-def _section(name):
-    text = README.read_text(encoding="utf-8")
-    match = re.search(f"<!-- section:{name} -->(.*?)<!-- /section:{name} -->", text, re.S)
-    assert match, f"README has no section {name}"
-    return match.group(1)
-
-
-def test_every_field_has_a_docstring_with_its_source():
+def test_every_field_has_a_short_docstring_with_its_source():
     docs = field_docs()
     for field in dataclasses.fields(Params):
         assert field.name in docs, f"{field.name} has no docstring"
         assert re.match(r"\[(paper|ours)", docs[field.name]), f"{field.name}: no [paper]/[ours]"
+        assert len(docs[field.name]) <= 200, f"{field.name}: its docstring is not a short line"
 
 
-def test_readme_table_lists_every_field_as_documented():
-    section = _section("parameters")
-    assert parameter_table() in section, (
-        "README parameter table is out of date: paste qlap.params.parameter_table()"
+def test_the_parameter_table_lists_every_field_as_documented():
+    text = TABLE.read_text(encoding="utf-8")
+    assert parameter_table() in text, (
+        "docs/parameters.md is out of date: run python -m qlap.params > docs/parameters.md"
     )
-    rows = [line for line in section.splitlines() if line.startswith("| `")]
+    rows = [line for line in text.splitlines() if line.startswith("| `")]
     assert [row.split("`")[1] for row in rows] == [f.name for f in dataclasses.fields(Params)]
-
-
-def test_changed_defaults_give_a_reason():
-    for name, doc in field_docs().items():
-        if doc.startswith("[ours, was") or doc.startswith("[ours, new"):
-            assert " Changed: " in doc, f"{name} changed without a reason"
 
 
 def test_paper_values_are_the_papers():
@@ -63,18 +51,29 @@ def test_dict_round_trip_through_json_and_unknown_keys():
         Params.from_dict({"not_a_parameter": 1})
 
 
+def test_a_removed_variant_loads_at_its_last_default_and_is_refused_at_any_other_value():
+    saved = {**Params().to_dict(), "replay_history": False, "plan_choice": "success"}
+    assert Params.from_dict(saved) == Params()
+    with pytest.raises(ValueError, match="replay_history = True is a removed variant"):
+        Params.from_dict({**saved, "replay_history": True})
+
+
 def test_with_overrides_checks_names_types_and_choices():
     params = Params().with_overrides(
-        {"replay_history": True, "min_pair_lift": 2, "plan_choice": "state"}
+        {"rest_ends_wait": False, "min_pair_lift": 2, "action_choice": "iac"}
     )
-    assert (params.replay_history, params.min_pair_lift, params.plan_choice) == (True, 2.0, "state")
+    assert (params.rest_ends_wait, params.min_pair_lift, params.action_choice) == (
+        False,
+        2.0,
+        "iac",
+    )
     assert isinstance(params.min_pair_lift, float)
     for values, message in (
         ({"nope": 1}, "unknown parameter 'nope'"),
         ({"soon_window": 2.5}, "bad value for soon_window: 2.5 (a int like 10)"),
         ({"soon_window": True}, "bad value for soon_window: True (a int like 10)"),
-        ({"replay_history": 1}, "bad value for replay_history: 1 (a bool like False)"),
-        ({"plan_choice": "greedy"}, "plan_choice must be one of 'success', 'state', not 'greedy'"),
+        ({"rest_ends_wait": 1}, "bad value for rest_ends_wait: 1 (a bool like True)"),
+        ({"action_choice": "x"}, "action_choice must be one of 'random', 'iac', not 'x'"),
         ({"direction_deadbands": []}, "bad value for direction_deadbands"),
     ):
         with pytest.raises(ValueError, match=re.escape(message)):

@@ -78,27 +78,6 @@ def test_restart_variable_forgets_its_pairs_and_rebases_the_others():
     assert stats.pairs[(0, 1)] == 1
 
 
-def test_restart_events_forgets_only_the_split_interval_and_counts_its_parts_afresh():
-    # event 1 (b's split interval) and 2 (c) both follow a (0); event 4 is a part of 1
-    stats = _stats()
-    _feed(stats, {1: [0], 2: [1, 2], 5: [0], 6: [2], 7: [5]}, 10)
-    assert stats.pairs == {(0, 1): 1, (0, 2): 2, (0, 5): 1, (1, 0): 1, (2, 0): 1, (2, 5): 1}
-    assert stats.count(5) == 1
-    stats.restart_events({1}, {4}, 10)
-    # b's other event (5) and c keep their statistics
-    assert stats.pairs == {(0, 2): 2, (0, 5): 1, (2, 0): 1, (2, 5): 1}
-    assert stats.count(1) == 0 and stats.count(5) == 1 and stats.count(0) == 2
-    assert stats.base_probability(4) == 0.0
-    _feed_from(stats, {12: [0], 13: [4]}, 11, 20)
-    assert stats.antecedent_count(0, 4) == 1  # only the occurrence of a after the split
-    assert stats.antecedent_count(0, 2) == 3 and stats.antecedent_count(0, 5) == 3
-    assert stats.pairs[(0, 4)] == 1
-    # P(soon 4): steps 11 and 12 (13 in their window) of the 10 steps 11-20 since the split
-    assert stats.base_probability(4) == 2 / 10
-    copy = PairStatistics.from_state(stats.to_state(), VARIABLE.__getitem__)
-    assert copy.to_state() == stats.to_state()
-
-
 def _feed_from(stats, steps, start, until):
     for t in range(start, until + 1):
         stats.update(t, steps.get(t, []))
@@ -112,34 +91,3 @@ def test_state_round_trip():
         stats.update(t, [1] if t == 6 else [])
         copy.update(t, [1] if t == 6 else [])
     assert copy.to_state() == stats.to_state()
-
-
-def test_sided_followers_count_as_consequents_only_and_restart_with_their_event():
-    from qlap.statistics import sided, unsided
-
-    def variable_of(event):
-        return VARIABLE[unsided(event)]
-
-    stats = PairStatistics(3, variable_of, sided_events=True)
-    for name in "abc":
-        stats.add_variable(name, 1)
-    below, above = sided(1, from_above=False), sided(1, from_above=True)
-    assert (below, above) == (-3, -4) and unsided(below) == unsided(above) == 1
-    # b's event 1 follows a (0) twice: once entered from below, once from above
-    for t in range(1, 21):
-        stats.update(
-            t, {1: [0], 2: [1], 10: [0], 11: [1]}.get(t, []), {2: [below], 11: [above]}.get(t, [])
-        )
-    assert stats.pairs == {(0, 1): 2, (0, below): 1, (0, above): 1}
-    assert stats.count(below) == 0  # never an antecedent
-    # P(soon E): steps t of 1-20 with E in (t, t + 3]: 1 (below), 8-10 (above), all four
-    assert stats.base_probability(below) == 1 / 20 and stats.base_probability(above) == 3 / 20
-    assert stats.base_probability(1) == 4 / 20
-    found = {(c.antecedent, c.consequent): c.probability for c in stats.candidates()}
-    assert found[(0, below)] == found[(0, above)] == 0.5 and found[(0, 1)] == 1.0
-    copy = PairStatistics.from_state(stats.to_state(), variable_of)
-    assert copy.to_state() == stats.to_state() and copy.sided_events
-    stats.restart_events({1}, {4}, 20)
-    assert stats.pairs == {}
-    assert stats.base_probability(sided(4, from_above=False)) == 0.0
-    assert stats.event_start[sided(4, from_above=True)] == 21
