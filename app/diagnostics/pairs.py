@@ -58,7 +58,7 @@ def judge(
 ) -> list[dict[str, Any]]:
     """Every pair in the agent's statistics with that consequent and/or antecedent, with its
     counts, the rules that block it and a verdict in words, most probable first."""
-    from qlap.model import PAIR_EXISTS, PAIR_RESTRICTION_1
+    from qlap.discovery import PAIR_EXISTS, PAIR_RESTRICTION_1
 
     model = agent.model
     predicted = {d.consequent for d in model.dbns.values() if d.sufficiently_deterministic}
@@ -160,7 +160,7 @@ def _best_predictor(model, event) -> dict | None:
 
 def verdict(row: dict[str, Any]) -> str:
     """What keeps the pair out, in words (an existing DBN is shown alone)."""
-    from qlap.model import PAIR_EXISTS, PAIR_RESTRICTION_1
+    from qlap.discovery import PAIR_EXISTS, PAIR_RESTRICTION_1
 
     if not row["blockers"]:
         return "passes: a DBN at the next learning step"

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 from qlap.contexts import binary_entropy, choose_context_variable, mean_entropy, reliability
-from qlap.dbn import DBN, Trials
+from qlap.dbn import DBN
 from qlap.events import Event
 from qlap.model import Model
 from qlap.params import Params
 from qlap.protocol import VariableSpec
+from qlap.trials import Trials
 
 MOTOR_UP = Event("u", 0.0, math.inf)
 LIGHT_ON = Event("light", 1.0, 1.0)

@@ -5,18 +5,18 @@ import math
 import numpy as np
 import pytest
 
-from qlap.events import Event
-from qlap.landmarks import (
+from qlap.crossings import (
     Crossings,
     EventTest,
-    History,
-    best_context_cut,
     best_event_landmark,
     explained_occurrences,
-    far_enough,
     kl_evidence,
     soon_indicator,
 )
+from qlap.cuts import best_context_cut
+from qlap.events import Event
+from qlap.history import History
+from qlap.landmarks import far_enough
 from qlap.model import Model
 from qlap.params import Params
 from qlap.protocol import VariableSpec

@@ -222,7 +222,7 @@ def test_a_retired_pair_is_not_created_again_until_a_landmark_splits_its_event()
 
 
 def test_pair_blockers_name_the_rules_of_section_3_that_keep_a_pair_out():
-    from qlap.model import (
+    from qlap.discovery import (
         PAIR_CLOSED,
         PAIR_EXISTS,
         PAIR_GAIN,

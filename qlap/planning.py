@@ -1,0 +1,221 @@
+"""Plan making and the upkeep of the learned structure (docs/algorithm.md §6, §7).
+
+:class:`Planning` is the part of :class:`qlap.agent.Agent` that turns sufficiently
+deterministic DBNs into plans of actions under restriction 2 (the antecedent is a motor value
+or a reliably achievable action; the context value can be brought about, its parts reachable
+or persistent), runs the deletion rules of §7 with their cascades (a deleted DBN takes its
+plan, an action without plans goes, a frame of the call stack that lost its plan ends), and
+keeps motor actions in step with the motors' landmarks.
+
+It reads and writes the agent's ``model``, ``params``, ``actions``, ``plans``, ``stack`` and
+``deletions``; it is a mixin, never used alone.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Iterator
+
+from qlap import deletion
+from qlap.actions import Action
+from qlap.events import Event
+from qlap.options import Plan
+from qlap.qualitative import (
+    DIRECTION,
+    DIRECTION_ZERO,
+    MOTOR,
+)
+from qlap.replay import Replay
+
+
+class Planning:
+    def _delete(self, t: int, history: Callable[[], Replay] | None = None) -> None:
+        """The three deletion rules of §7, with their cascades."""
+        dbns, params = self.model.dbns, self.params
+        for dbn_id in deletion.unused_dbns_of_closed_actions(dbns, self.actions, params):
+            self._remove_dbn(dbn_id, "closed_action")
+        for dbn_id in deletion.stale_dbns(dbns, self.plans, t, params):
+            self._remove_dbn(dbn_id, "stale")
+        for plan_id in deletion.unreliable_plans(dbns, self.plans, self.actions, params):
+            self._remove_plan(plan_id, "unreliable")
+        if params.persistent_contexts and params.reachable_contexts_only:
+            for plan_id in self._unreachable_plans(history):
+                self._remove_plan(plan_id, "unreliable")
+
+    def _unreachable_plans(self, history: Callable[[], Replay] | None = None) -> list[int]:
+        """With ``persistent_contexts``: plans of non-closed actions whose DBN's best context
+        value (the highest rel over values with ``min_context_count`` trials) cannot be
+        brought about (:meth:`_reachable_value`): contexts keep growing after a DBN became a
+        plan, and "the block in the air" may come in only then.  ``history()``: the learning
+        step's history table (default: built here)."""
+        history = history or self._history_table()
+        doomed = []
+        plans = dict(sorted(self.plans.items()))
+        for plan_id, _, dbn in deletion.judged_plans(
+            self.model.dbns, plans, self.actions, self.params
+        ):
+            best = dbn.best_value
+            if best is not None and not all(
+                self._reachable_value(name, index, history)
+                for name, index in zip(dbn.context, best, strict=True)
+            ):
+                doomed.append(plan_id)
+        return doomed
+
+    def _apply_landmark_change(self, change) -> None:
+        """Delete what a split interval invalidated; restart plans whose states shifted (§5)."""
+        for event in sorted(change.invalidated):
+            if event in self.actions:
+                self._remove_action(event)
+        for plan in list(self.plans.values()):
+            if plan.antecedent in change.invalidated and plan.dbn_id in self.plans:
+                self._remove_plan(plan.dbn_id, "landmark")
+            elif set(plan.context) & set(change.variables):
+                plan.reset(plan.context)
+        self._sync_motor_actions()
+        self._sync_plans()
+
+    def _make_plans(self, t: int, history: Callable[[], Replay] | None = None) -> None:
+        """Turn sufficiently deterministic DBNs into plans, under restriction 2 (§6)."""
+        history = history or self._history_table()
+        for dbn_id in sorted(self.model.dbns):
+            dbn = self.model.dbns[dbn_id]
+            if dbn_id in self.plans or not dbn.sufficiently_deterministic:
+                continue
+            action = self.actions.get(dbn.consequent)
+            if action is not None and not action.accepts_plans(self.params):
+                continue
+            if not self._achievable(dbn.antecedent):
+                continue
+            if self.params.reachable_contexts_only and not self._reachable_context(dbn, history):
+                continue
+            if action is None:
+                action = Action(dbn.consequent, motor=False, created_at=t)
+                action.success_rate = self.params.initial_success_rate
+                self.actions[dbn.consequent] = action
+            plan = Plan(dbn_id, dbn.consequent, dbn.antecedent, tuple(dbn.context), t)
+            plan.success_rate = self.params.initial_success_rate
+            self.plans[dbn_id] = plan
+            action.plans.append(dbn_id)
+
+    def _reachable_context(self, dbn, replay: Callable[[], Replay] | None = None) -> bool:
+        """Some context value in which the DBN is sufficiently deterministic can be brought
+        about: each of its directions of change is 0 or has an action (``reachable_contexts_only``).
+        "The block is already falling" (``z_f'`` = −) is no context a plan can set up.  With
+        ``persistent_contexts`` each other value (motors aside) is reliably achievable or
+        persists (:meth:`Replay.longest_run` ≥ ``persistent_context_steps``): "the block in
+        the air" is neither.  ``replay()`` gives the learning step's history table (default:
+        built here)."""
+        replay = replay or self._history_table()
+        for value in self._deterministic_values(dbn):
+            if all(
+                self._reachable_value(name, index, replay)
+                for name, index in zip(dbn.context, value, strict=True)
+            ):
+                return True
+        return False
+
+    def _history_table(self) -> Callable[[], Replay]:
+        """The history table under the current landmarks, built on the first call only."""
+        return functools.cache(lambda: Replay.of(self.model))
+
+    def _reachable_value(self, name: str, index: int, replay: Callable[[], Replay]) -> bool:
+        """One context variable's value, as :meth:`_reachable_context` reads it."""
+        model = self.model
+        kind = model.variables[name].kind
+        if kind == DIRECTION:
+            return index == DIRECTION_ZERO or model.event_for(name, index) in self.actions
+        if not self.params.persistent_contexts or kind == MOTOR:
+            return True
+        action = self.actions.get(model.event_for(name, index))
+        if action is not None and action.reliably_achievable(self.params):
+            return True
+        return replay().longest_run(model, name, index) >= self.params.persistent_context_steps
+
+    def _deterministic_values(self, dbn) -> Iterator[tuple[int, ...]]:
+        """The context values with enough trials in which ``dbn`` is sufficiently deterministic
+        (rel above its threshold, §4)."""
+        for value, (_, trials) in dbn.table().items():
+            if trials >= self.params.min_context_count and dbn.rel(value) > (
+                dbn.deterministic_reliability
+            ):
+                yield value
+
+    def _achievable(self, antecedent: Event) -> bool:
+        """Restriction 2 [paper]: the antecedent is a motor value or a reliable action."""
+        action = self.actions.get(antecedent)
+        return action is not None and action.reliably_achievable(self.params)
+
+    def _sync_plans(self) -> None:
+        """Drop plans whose DBN is gone; restart Q tables whose DBN's context changed."""
+        for plan_id in [p for p in self.plans if p not in self.model.dbns]:
+            self._remove_plan(plan_id)
+        for plan in self.plans.values():
+            context = tuple(self.model.dbns[plan.dbn_id].context)
+            if context != plan.context:
+                plan.reset(context)
+        self._validate_stack()
+
+    def _sync_motor_actions(self) -> None:
+        """One motor action per value of every motor variable (§6), after any landmark change."""
+        wanted = set()
+        for name in self.motors:
+            variable = self.model.variables[name]
+            wanted.update(self.model.event_for(name, i) for i in range(variable.size))
+        for goal in [g for g, a in self.actions.items() if a.motor and g not in wanted]:
+            self._remove_action(goal)
+        for goal in sorted(wanted):
+            if goal not in self.actions:
+                self.actions[goal] = Action(goal, motor=True, created_at=self.t)
+
+    # --- deletion cascades -------------------------------------------------------------------
+
+    def _remove_dbn(self, dbn_id: int, cause: str) -> None:
+        if dbn_id in self.plans:
+            self._remove_plan(dbn_id, cause)
+        elif dbn_id in self.model.dbns:
+            self.model.remove_dbn(dbn_id, retire=self._retires(cause))
+            self.deletions[cause] += 1
+
+    def _retires(self, cause: str) -> bool:
+        """Whether a deletion for ``cause`` retires the DBN's pair (``retire_deleted_pairs``)."""
+        return self.params.retire_deleted_pairs and cause in ("stale", "unreliable")
+
+    def _remove_plan(self, plan_id: int, cause: str = "cascade") -> None:
+        """Delete a plan and its DBN; an action left with no plan goes too (§7)."""
+        plan = self.plans.pop(plan_id, None)
+        if plan_id in self.model.dbns:
+            self.model.remove_dbn(plan_id, retire=self._retires(cause))
+            self.deletions[cause] += 1
+        if plan is None:
+            return
+        action = self.actions.get(plan.goal)
+        if action is not None and plan_id in action.plans:
+            action.plans.remove(plan_id)
+            if not action.plans and not action.motor:
+                self._remove_action(plan.goal)
+        self._validate_stack()
+
+    def _remove_action(self, goal: Event) -> None:
+        """Delete an action: out of every plan's subactions; plans that need it go (§7)."""
+        action = self.actions.pop(goal, None)
+        if action is None:
+            return
+        for plan_id in list(action.plans):
+            self._remove_plan(plan_id)
+        for plan in list(self.plans.values()):
+            if plan.antecedent == goal:
+                self._remove_plan(plan.dbn_id)
+            else:
+                for row in plan.q.values():
+                    row.pop(goal, None)
+        self._validate_stack()
+
+    def _validate_stack(self) -> None:
+        """Abort the frames from the lowest one whose plan or action no longer exists."""
+        for i, frame in enumerate(self.stack):
+            if frame.plan_id not in self.plans or frame.goal not in self.actions:
+                del self.stack[i:]
+                if self.stack:
+                    self.stack[-1].pending = None
+                return
