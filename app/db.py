@@ -1,4 +1,4 @@
-"""The SQLite log of runs (DESIGN.md, "Runs"): schema, the writer any process uses, and readers.
+"""The SQLite log of runs (docs/design.md): schema, the writer any process uses, and readers.
 
 One database file, WAL mode, so the API process reads while workers write.  Writers batch:
 :class:`RunLog` buffers metrics rows and landmark/action changes and writes each batch in one
@@ -236,7 +236,7 @@ def _decode(row: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def metrics_row(run_id: int, snapshot: Mapping[str, Any]) -> dict[str, Any]:
-    """One ``metrics`` row from a :meth:`RunLoop.snapshot` (docs/contracts.md)."""
+    """One ``metrics`` row from a :meth:`RunLoop.snapshot` (docs/design.md)."""
     actions = snapshot.get("actions") or {}
     landmarks = snapshot.get("landmarks") or {}
     calls = snapshot.get("calls") or {}
@@ -308,7 +308,7 @@ def evaluation_row(run_id: int, step: int, result: Any) -> dict[str, Any]:
         "baseline_mean_reward": get("baseline_mean_reward"),
         "baseline_stderr": get("baseline_stderr"),
         "episodes": episodes,
-        # session 8 on: episodes that called qa(bang, 1), own − babbling reward by episode
+        # episodes that called qa(bang, 1), own − babbling reward by episode (null in old logs)
         "called_episodes": get("called_episodes"),
         "paired_difference": get("paired_difference"),
         "paired_stderr": get("paired_stderr"),

@@ -1,4 +1,4 @@
-"""Qualitative actions ``qa(v, q)``: try to make the event ``v→q`` happen (QLAP.md §6).
+"""Qualitative actions ``qa(v, q)``: try to make the event ``v→q`` happen (§6).
 
 Motor actions exist from the start, one for every motor value, and succeed at once by setting
 the motor.  Every other action is created with its first plan.  An action's status is *closed*
@@ -9,7 +9,7 @@ Names.  An action is named ``qa(variable, value)`` where the value is a point ``
 or a nominal code: ``qa(bang, 1)``) or an open interval ``(low, high)`` with ``-∞``/``+∞`` for
 the unbounded ends: ``qa(u_x, (0, +∞))``, ``qa(x_rl, (0.02, +∞))``, ``qa(h_x', (-∞, 0))``.
 Numbers are written with ``format(x, ".4g")``.  The name is derived from the goal event, so it
-survives new landmarks elsewhere on the variable just as the event does (QLAP.md §2).
+survives new landmarks elsewhere on the variable just as the event does (§2).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ CLOSED = "closed"
 STATUSES = (OPEN, FULL, CLOSED)
 
 BANG_ACTION = "qa(bang, 1)"
-"""The name of ``qa(bang, true)``, the action the evaluation calls (QLAP.md §9)."""
+"""The name of ``qa(bang, true)``, the action the evaluation calls (§9)."""
 
 HAND_BLOCK_VARIABLES = ("x_rl", "x_lr", "y_tb")
 """Variables that place the hand relative to the block (the paper's Fig. 5)."""
@@ -71,7 +71,7 @@ def hand_block_actions(names: Iterable[str], include_directions: bool = False) -
 
 @dataclass
 class Action:
-    """One qualitative action ``qa(v, q)`` with its plans and success estimate (QLAP.md §6).
+    """One qualitative action ``qa(v, q)`` with its plans and success estimate (§6).
 
     ``plans`` holds the ids of its plans (each plan has the id of its DBN).  ``outcomes`` keeps
     the most recent attempts (1 success, 0 failure) for IAC's learning progress (§8).
@@ -91,7 +91,7 @@ class Action:
         return action_name(self.goal)
 
     def status(self, params: Params) -> str:
-        """``closed``, ``full`` or ``open`` (QLAP.md §6, restriction 3 [paper])."""
+        """``closed``, ``full`` or ``open`` (§6, restriction 3 [paper])."""
         if self.motor or self.success_rate >= params.closed_success_rate:
             return CLOSED
         if len(self.plans) >= params.max_plans:
@@ -99,11 +99,11 @@ class Action:
         return OPEN
 
     def accepts_plans(self, params: Params) -> bool:
-        """Closed and full actions take no new plans (QLAP.md §6)."""
+        """Closed and full actions take no new plans (§6)."""
         return not self.motor and self.status(params) == OPEN
 
     def record(self, success: bool, params: Params) -> None:
-        """Update the exponentially weighted success rate with one attempt (QLAP.md §6)."""
+        """Update the exponentially weighted success rate with one attempt (§6)."""
         self.attempts += 1
         self.successes += int(success)
         self.success_rate += params.success_rate_decay * (float(success) - self.success_rate)

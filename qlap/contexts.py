@@ -1,5 +1,5 @@
 """Marginal attribution: reliability, entropy and the choice of a new context variable
-(QLAP.md §4; paper §II-C, after Drescher's marginal attribution).
+(§4; paper §II-C, after Drescher's marginal attribution).
 
 Counts are numpy arrays of trials and successes over context values.  A value with fewer
 than ``min_context_count`` trials does not count towards the best reliability.

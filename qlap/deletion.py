@@ -1,4 +1,4 @@
-"""Deletion for cognitive load (QLAP.md §7; the paper's §III, restriction 3).
+"""Deletion for cognitive load (§7; the paper's §III, restriction 3).
 
 Three rules, applied every learning period; each returns ids and leaves the cascade (an action
 losing its last plan, plans whose antecedent action is gone) to :class:`qlap.agent.Agent`:

@@ -1,4 +1,4 @@
-"""The evaluation task: hit the block onto the floor (QLAP.md §9; the paper's §IV-B).
+"""The evaluation task: hit the block onto the floor (§9; the paper's §IV-B).
 
 A frozen copy of the agent (it acts but does not learn) is tested on ``episodes`` episodes of at
 most ``max_steps`` steps; each step costs ``-0.01`` and success earns ``+10``, so an episode that

@@ -1,4 +1,4 @@
-"""Events ``A→a`` and their identity (QLAP.md §2; paper §II-B).
+"""Events ``A→a`` and their identity (§2; paper §II-B).
 
 ``A→a`` happens at step ``t`` when ``A(t−1) ≠ a`` and ``A(t) = a``.  An event is named by
 its variable and the bounds of the value (landmark values), not by the value's index, so

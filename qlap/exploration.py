@@ -1,4 +1,4 @@
-"""Exploration: motor babbling, the choice of an action to practise, call counters (QLAP.md §8).
+"""Exploration: motor babbling, the choice of an action to practise, call counters (§8).
 
 - A :class:`Babble` gives each motor a value drawn uniformly from ``[-1, 1]`` and holds it for a
   number of steps drawn uniformly from ``babble_min_steps..babble_max_steps`` [ours], each motor
@@ -36,7 +36,7 @@ class Babble:
 
     Each motor keeps its own hold timer (also across consecutive babbles), so the motors change
     at different steps: were they all changed at once, every change of ``u_x`` would coincide
-    with one of ``u_y`` and look like a cause of ``u_y``'s effects (QLAP.md §3, §8 [ours]).
+    with one of ``u_y`` and look like a cause of ``u_y``'s effects (§3, §8 [ours]).
     """
 
     commands: dict[str, float]

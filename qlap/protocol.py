@@ -1,4 +1,4 @@
-"""The small protocol through which QLAP meets any world (DESIGN.md, "Layout").
+"""The small protocol through which QLAP meets any world (docs/design.md).
 
 QLAP knows nothing of PyBullet.  A world describes its variables with objects that have
 the attributes of :class:`VariableSpec` (duck-typed: ``sim`` has its own class with the same

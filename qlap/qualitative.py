@@ -1,4 +1,4 @@
-"""Qualitative variables and their quantity spaces (QLAP.md §1; paper §II-A, Table I).
+"""Qualitative variables and their quantity spaces (§1; paper §II-A, Table I).
 
 A quantity space with landmarks ``L1 < … < Ln`` has ``2n+1`` values, indexed ``0..2n``:
 even indices are the open intervals ``(−∞,L1), (L1,L2), …, (Ln,+∞)``, odd indices the
@@ -38,7 +38,7 @@ class LandmarkError(ValueError):
 
 
 def direction_name(name: str) -> str:
-    """The qualitative name of the direction of change of ``name`` (docs/contracts.md)."""
+    """The qualitative name of the direction of change of ``name`` (docs/design.md)."""
     return f"{name}'"
 
 

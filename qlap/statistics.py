@@ -1,4 +1,4 @@
-"""Pair statistics for finding new DBNs, over "soon" windows (QLAP.md §2–3; paper §II-C).
+"""Pair statistics for finding new DBNs, over "soon" windows (§2–3; paper §II-C).
 
 For every event type ``E``: ``n(E)`` (occurrences whose window has closed) and the number
 of steps ``t`` with ``soon(t, E)`` (``E`` happens in ``(t, t+k]``).  For every ordered pair on

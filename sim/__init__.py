@@ -1,4 +1,4 @@
-"""The PyBullet table-top world (DESIGN.md, "The world"; paper Section IV-A).
+"""The PyBullet table-top world (docs/design.md; paper Section IV-A).
 
 Knows nothing of QLAP.  Importing ``sim`` registers the Gymnasium id ``qlap/TableTop-v0``.
 """

@@ -1,9 +1,9 @@
 """The world's bodies in one PyBullet client, and their description for a 3D view.
 
 Four boxes: the floor, the table top, the block and the hand.  The hand hangs from a fixed,
-shapeless base by two prismatic joints (x, then y) under velocity control (DESIGN.md, "The
-world").  Only collision shapes are made: the client runs headless (``p.DIRECT``) and the view
-draws from :class:`Body` descriptions.  Orientations are PyBullet's ``xyzw`` and named so.
+shapeless base by two prismatic joints (x, then y) under velocity control (docs/design.md).
+Only collision shapes are made: the client runs headless (``p.DIRECT``) and the view draws
+from :class:`Body` descriptions.  Orientations are PyBullet's ``xyzw`` and named so.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The table-top world's fixed dimensions (DESIGN.md, "The world"; paper Section IV-A, Fig. 2).
+"""The table-top world's fixed dimensions (docs/design.md; paper Section IV-A, Fig. 2).
 
 Units: 1 unit = 1 dm, so gravity is 98 units/s².  One agent step is 0.05 s of simulated time
 (the paper's ≈48 ms timestep), made of physics substeps.  Everything here is a constant of the

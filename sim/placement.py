@@ -1,4 +1,4 @@
-"""Random placement of the hand and of a new block (paper Section IV-A; DESIGN.md, "The world").
+"""Random placement of the hand and of a new block (paper Section IV-A; docs/design.md).
 
 A new block has a length drawn uniformly from [1, 3] [paper] and rests upright at a uniformly
 random place on the table, inside the hand's reach, at least ``PLACEMENT_MARGIN`` inside the

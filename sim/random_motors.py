@@ -1,8 +1,8 @@
-"""Random motor commands for driving the world without an agent (a motor babble, QLAP.md §8).
+"""Random motor commands for driving the world without an agent (a motor babble, §8).
 
 Each command ``(u_x, u_y)`` is drawn uniformly from [−1, 1]² and held for a number of steps
-drawn uniformly from ``hold_steps`` (QLAP.md's ``babble_steps``, 5..20): held commands push the
-block about, as the agent's early babbling does.
+drawn uniformly from ``hold_steps`` (5..20, as the agent's ``babble_min_steps`` and
+``babble_max_steps``): held commands push the block about, as the agent's early babbling does.
 """
 
 from __future__ import annotations

@@ -104,7 +104,7 @@ SENSOR_NAMES: tuple[str, ...] = tuple(n for n in VARIABLE_NAMES if n not in MOTO
 def check_sensor_names(names: Sequence[str]) -> tuple[str, ...]:
     """Return ``names`` as a tuple, or raise :class:`UnknownVariableError` for a non-sensor.
 
-    Only sensors can be hidden: the agent always sets its own motors (QLAP.md §1).
+    Only sensors can be hidden: the agent always sets its own motors (§1).
     """
     if isinstance(names, str):
         names = (names,)

@@ -70,7 +70,7 @@ YAW_TOLERANCE = 1e-9
 """A block turned by less than this about the vertical (radians) is left as it is."""
 BLOCK_MOVED = 0.01
 """A step on which the block's centre moves more than this (units, in any axis) counts in
-``World.block_moved_steps``: the direction dead-band of QLAP.md §1."""
+``World.block_moved_steps``: the direction dead-band of §1."""
 REPLACEMENT_REASONS = ("fell", "out_of_reach")
 _FORCES = [HAND_MAX_FORCE, HAND_MAX_FORCE]
 
@@ -115,7 +115,7 @@ def _limited_velocity(command: float, position: float, reach: tuple[float, float
 
 
 class World:
-    """The paper's table-top world in its own headless PyBullet client (DESIGN.md, "The world")."""
+    """The paper's table-top world in its own headless PyBullet client (docs/design.md)."""
 
     motor_names: tuple[str, ...] = MOTOR_NAMES
 

@@ -117,10 +117,22 @@ def wait_for_fixture() -> Callable:
 # --- saved agents (qlap probe, qlap pairs) ---------------------------------------------------
 
 
-@pytest.fixture(scope="session")
+_SAVED_RUNS: dict[str, Path] = {}
+"""The saved run, made once per pytest run (tmp_path_factory's base folder is per run)."""
+
+
+@pytest.fixture
 def saved_run(tmp_path_factory) -> Path:
-    """A folder of agent checkpoints at steps 3000 and 6000 of ``qlap run --seed 2``."""
+    """A folder of agent checkpoints at steps 3000 and 6000 of ``qlap run --seed 2``, made on
+    first use and shared by every test of this pytest run."""
     pytest.importorskip("pybullet")
+    key = str(tmp_path_factory.getbasetemp())
+    if key not in _SAVED_RUNS:
+        _SAVED_RUNS[key] = _make_saved_run(tmp_path_factory)
+    return _SAVED_RUNS[key]
+
+
+def _make_saved_run(tmp_path_factory) -> Path:
     from app.cli import main
 
     folder = tmp_path_factory.mktemp("saved-run")

@@ -60,7 +60,7 @@ def check_param_range(name: str, value: Any, default: Any) -> None:
 
 
 class RunCreate(BaseModel):
-    """A new run's config; every field is optional (QLAP.md §8–9 give the defaults)."""
+    """A new run's config; every field is optional (§8–9 give the defaults)."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -217,7 +217,7 @@ class Metric(BaseModel):
 
 
 class Evaluation(BaseModel):
-    """One evaluation of a frozen copy of the agent (QLAP.md §9)."""
+    """One evaluation of a frozen copy of the agent (§9)."""
 
     run_id: int
     step: int
@@ -228,7 +228,7 @@ class Evaluation(BaseModel):
     baseline_stderr: float | None = None
     episodes: int | None = None
     called_episodes: int | None = Field(
-        None, description="episodes in which qa(bang, 1) was called (null before session 8)"
+        None, description="episodes in which qa(bang, 1) was called (null in old logs)"
     )
     paired_difference: float | None = Field(
         None, description="mean over episodes of own minus babbling reward in the same episode"
@@ -237,7 +237,7 @@ class Evaluation(BaseModel):
 
 
 class LandmarkChange(BaseModel):
-    """A landmark added to (or removed from) a variable's quantity space (QLAP.md §5)."""
+    """A landmark added to (or removed from) a variable's quantity space (§5)."""
 
     id: int
     run_id: int
@@ -248,7 +248,7 @@ class LandmarkChange(BaseModel):
 
 
 class ActionChange(BaseModel):
-    """An action's move between open, full, closed and deleted (QLAP.md §6)."""
+    """An action's move between open, full, closed and deleted (§6)."""
 
     id: int
     run_id: int

@@ -1,4 +1,4 @@
-"""``/api/runs``: start, list, show, stop and delete runs (DESIGN.md, "HTTP API")."""
+"""``/api/runs``: start, list, show, stop and delete runs (docs/design.md)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,4 @@
-"""``/api/studies``: start, list, show, stop and export the paper's experiment (DESIGN.md,
-"Experiment"; QLAP.md §9).
+"""``/api/studies``: start, list, show, stop and export the paper's experiment (docs/design.md; §9).
 
 A study runs in its own process (``qlap experiment --resume ID``), detached from the server: it
 is a batch job of hours that checkpoints as it goes, so it outlives a server restart and is

@@ -1,14 +1,14 @@
 """Measure how reliable the DBNs on the way to qa(bang, 1) can be in this world.
 
-QLAP reaches ``bang`` only through a chain of sufficiently deterministic DBNs (QLAP.md §3
+QLAP reaches ``bang`` only through a chain of sufficiently deterministic DBNs (§3
 restriction 1, §4: some context value with rel above 0.75): the hand moves; the hand, lined up
 with the block, reaches its near side and the block moves away; the block, near the far edge,
 starts to fall (or: is pushed 0.3 past the far edge, and then falls); the falling block hits the
 floor.  This command babbles the world (the motor
-babble of QLAP.md §8, as ``qlap inspect`` does) and measures each link with the best context and
+babble of §8, as ``qlap inspect`` does) and measures each link with the best context and
 landmarks a learner could find, placed by hand (contact at ``y_tb = −0.2``, ``x_rl > 0`` and
 ``x_lr < 0`` for "lined up", ``e_t < 1`` for "near the far edge"), counting the consequent
-"while the cause persists" (QLAP.md §2).  A link whose reliability stays below 0.75 even so
+"while the cause persists" (§2).  A link whose reliability stays below 0.75 even so
 cannot become a plan, whatever the agent learns.
 """
 
@@ -43,18 +43,18 @@ class Link:
 
     @property
     def reliability(self) -> float:
-        """``(successes + 1) / (n + 2)``, the DBN's rel (QLAP.md §4)."""
+        """``(successes + 1) / (n + 2)``, the DBN's rel (§4)."""
         return (self.successes + 1) / (self.n + 2)
 
 
 def directions(x: np.ndarray, deadband: float) -> np.ndarray:
-    """Direction of change per row (QLAP.md §1): −1, 0 or +1; the first row is 0."""
+    """Direction of change per row (§1): −1, 0 or +1; the first row is 0."""
     change = np.diff(x, prepend=x[:1])
     return np.where(np.abs(change) <= deadband, 0, np.sign(change)).astype(int)
 
 
 def onsets(value_holds: np.ndarray) -> np.ndarray:
-    """Rows at which a value starts to hold (the event ``A→a``, QLAP.md §2)."""
+    """Rows at which a value starts to hold (the event ``A→a``, §2)."""
     before = np.concatenate([[True], value_holds[:-1]])
     return np.flatnonzero(value_holds & ~before)
 

@@ -1,4 +1,4 @@
-"""Run the paper's experiment: transfer vs non-transfer, N agents each (QLAP.md §9).
+"""Run the paper's experiment: transfer vs non-transfer, N agents each (§9).
 
 Each agent runs in its own worker process (or on Ray with --backend ray), logs into the study in
 the SQLite log, and checkpoints every --checkpoint-every steps.  Running the same command again

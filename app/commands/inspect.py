@@ -1,8 +1,8 @@
 """Run the world with motor babbling and print what QLAP's model learned.
 
 Drives ``sim.World`` (or replays a trace recorded by ``app/bench/record_trace.py``) with the
-motor babble of QLAP.md §8 for N steps, feeding a ``qlap.model.Model`` and running its
-learning step every learning period (QLAP.md §3–5).  Prints the landmarks of every variable
+motor babble of §8 for N steps, feeding a ``qlap.model.Model`` and running its
+learning step every learning period (§3–5).  Prints the landmarks of every variable
 and every DBN with its context, best reliability and trial count; ``--json`` for
 machine-readable output.  Several seeds (``--seeds 0,1,2,3,4``) are run one after another.
 """
@@ -44,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def babble(rng: np.random.Generator, motors: Sequence[str], params) -> Iterator[dict[str, float]]:
-    """Motor babble (QLAP.md §8): uniform values in [−1, 1], each held 5..20 steps.
+    """Motor babble (§8): uniform values in [−1, 1], each held 5..20 steps.
 
     Each motor keeps its own hold timer, as the agent's babble does (``qlap.exploration``):
     motors changed together would make every change of ``u_x`` look like a cause of
@@ -63,7 +63,7 @@ def babble(rng: np.random.Generator, motors: Sequence[str], params) -> Iterator[
 
 
 def learning_step(model, t: int) -> None:
-    """The model's part of the learning step, in the agent's order (QLAP.md §8)."""
+    """The model's part of the learning step, in the agent's order (§8)."""
     model.learn_dbns(t, lambda event: False)
     model.learn_landmarks(t)
     model.grow_contexts(t)

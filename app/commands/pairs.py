@@ -1,4 +1,4 @@
-"""Why a DBN has not formed: a saved agent's pair statistics, judged by QLAP.md §3's rules.
+"""Why a DBN has not formed: a saved agent's pair statistics, judged by the rules of §3.
 
 Loads an agent checkpoint (a ``step-<t>`` file of ``qlap run --checkpoint-dir``, of a study or
 of the dashboard's runs, or their folder for the latest) and lists the pairs ``E1 ⇒ E2`` its

@@ -2,7 +2,7 @@
 
 Loads an agent checkpoint (``qlap run --checkpoint-dir`` and the studies write them; give the
 checkpoint, e.g. ``runs/t0/step-150000``, or its folder for the latest one) and, in N episodes of
-at most M steps from random placements of block and hand (as the evaluation, QLAP.md §9, does
+at most M steps from random placements of block and hand (as the evaluation, §9, does
 with ``qa(bang, 1)``), lets a frozen copy call the action over and over; then a babbling copy of
 the same agent in the same episodes.  Prints, for both, in how many episodes the action's goal
 event happened (and after how many steps), how often the block moved and fell, and the

@@ -1,5 +1,5 @@
 """Write a study's report: Figs. 3-6 (plotly HTML, and PNG where Chromium is present), the
-per-agent CSV and the summary table in Markdown (QLAP.md §9).
+per-agent CSV and the summary table in Markdown (§9).
 
     qlap report STUDY            # STUDY: the study's id or name; files go to data/reports/<name>/
 """

@@ -137,7 +137,7 @@ def _summary(loop, snapshot: dict, seconds: float) -> dict:
                     )
                 },
                 # episodes in which qa(bang, 1) was called, and those of them that succeeded
-                # (None in evaluations logged before session 8)
+                # (None in evaluations of old logs)
                 "called_episodes": e.get("called_episodes"),
                 "called_successes": e.get("called_successes"),
                 # mean (and standard error) of own minus babbling reward, episode by episode

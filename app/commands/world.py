@@ -1,6 +1,6 @@
 """Drive the table-top world headless with random motors and print its variables.
 
-The motors babble (a random command held 5 to 20 steps, QLAP.md §8).  A compact table of
+The motors babble (a random command held 5 to 20 steps, §8).  A compact table of
 every visible variable is printed every K steps, then a summary of the blocks replaced.
 Example:  qlap world --steps 400 --every 40 --hidden bang,z_f
 """

@@ -1,4 +1,4 @@
-"""Why a DBN has not formed: a saved agent's pair statistics judged by QLAP.md §3's rules.
+"""Why a DBN has not formed: a saved agent's pair statistics judged by the rules of §3.
 
 The pairs ``E1 ⇒ E2`` in an agent's statistics for a consequent (or from an antecedent), with
 their counts and the rules that keep each from becoming a DBN at the next learning step

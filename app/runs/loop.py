@@ -1,9 +1,9 @@
-"""One run: a world, an agent, evaluations, checkpoints, the transfer reveal (docs/contracts.md).
+"""One run: a world, an agent, evaluations, checkpoints, the transfer reveal (docs/design.md).
 
 Used by ``qlap run``, by the dashboard's worker processes and by the experiment runner.  A
 :class:`RunLoop` owns a training world (``sim.World`` with the config's hidden variables), the
 :class:`qlap.agent.Agent`, and, from its first evaluation on, a separate evaluation world with
-every variable and its own seed (QLAP.md §9).
+every variable and its own seed (§9).
 
 - Evaluation every ``evaluate_every`` steps on the evaluation world; every evaluation of a run
   uses the same episode starts (the evaluation seed is fixed per run), so the babbling baseline
@@ -45,7 +45,7 @@ class RunConfigError(ValueError):
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Everything one run is configured by (docs/contracts.md)."""
+    """Everything one run is configured by (docs/design.md)."""
 
     seed: int = 0
     """Seeds the training world, the agent and (derived) the evaluation."""
@@ -76,7 +76,7 @@ class RunConfig:
     episode_end: str = "task"
     """When an evaluation episode ends besides on success and after ``episode_steps``:
     ``"moved"``, once the block has been moved and come to rest on the table (the paper's "or
-    until the block was moved": one stroke per episode); ``"task"``, never (QLAP.md §9)."""
+    until the block was moved": one stroke per episode); ``"task"``, never (§9)."""
     evaluation_seed_base: int | None = None
     """When set, the evaluation's seed (its episodes and babbling baseline) derives from this
     instead of the run's seed: a study gives agent i of both conditions the same one, so their
@@ -159,7 +159,7 @@ def _sim_world(seed: int | None, hidden: Sequence[str]):
 
 
 class RunLoop:
-    """One agent in one world for ``config.steps`` steps (docs/contracts.md)."""
+    """One agent in one world for ``config.steps`` steps (docs/design.md)."""
 
     def __init__(
         self,
@@ -255,7 +255,7 @@ class RunLoop:
     # --- evaluation and checkpoints ------------------------------------------------------
 
     def evaluate(self) -> EvaluationResult:
-        """Evaluate a frozen copy of the agent now (QLAP.md §9) on the evaluation world."""
+        """Evaluate a frozen copy of the agent now (§9) on the evaluation world."""
         started = time.perf_counter()
         if self.evaluation_world is None:
             self.evaluation_world = self._make_world(seed=self.config.evaluation_seed, hidden=())

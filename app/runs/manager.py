@@ -1,4 +1,4 @@
-"""The run manager: owns the worker processes of one app (DESIGN.md, "Runs").
+"""The run manager: owns the worker processes of one app (docs/design.md).
 
 It creates the run row, spawns the worker, stops it (stop event, then terminate after
 ``stop_timeout``), reaps workers that die (``failed`` with their exit code when they could not

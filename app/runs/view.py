@@ -1,4 +1,4 @@
-"""The live 3D view of a run's world, hosted by its worker (DESIGN.md, "Runs").
+"""The live 3D view of a run's world, hosted by its worker (docs/design.md).
 
 A viser server bound to 127.0.0.1 on a free port (read back with ``get_port()``: viser moves
 to another port when one is busy) mirrors the world's bodies.  The worker calls

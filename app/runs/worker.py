@@ -1,4 +1,4 @@
-"""The worker process: one run, one world, one agent (DESIGN.md, "Runs").
+"""The worker process: one run, one world, one agent (docs/design.md).
 
 :func:`run_worker` is the target of a spawned process and works for any
 :class:`app.runs.loop.RunConfig`.  It builds the world and the agent inside itself, runs the

@@ -1,5 +1,5 @@
-"""The paper's experiment: *transfer* vs *non-transfer*, N agents each (QLAP.md §9; the paper's
-Section IV.C; DESIGN.md, "Experiment").
+"""The paper's experiment: *transfer* vs *non-transfer*, N agents each (§9; the paper's
+Section IV.C; docs/design.md).
 
 A study is a :class:`StudyConfig`; each of its agents is one :class:`app.runs.loop.RunLoop` run with
 a seed derived from the study's seed, executed on a local process pool (default) or on Ray.

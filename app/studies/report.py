@@ -1,5 +1,5 @@
 """The report of a study: the paper's Figs. 3–6 as mean ± standard error curves with both
-conditions overlaid, the per-agent CSV, and the summary table (QLAP.md §9; the paper's
+conditions overlaid, the per-agent CSV, and the summary table (§9; the paper's
 Section V).
 
 :func:`study_summary` is the one source of the numbers: the REST endpoint returns it, the study

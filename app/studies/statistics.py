@@ -1,5 +1,5 @@
 """Statistics of a study: mean ± standard error curves, area under the reward curve, Welch's
-t-test between conditions, and time to half the final reward (QLAP.md §9; the paper's Fig. 3,
+t-test between conditions, and time to half the final reward (§9; the paper's Fig. 3,
 "Error bars are standard error").
 
 Everything here is pure: arrays in (one row per agent, one column per evaluation point, NaN where

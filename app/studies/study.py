@@ -1,5 +1,5 @@
-"""A study in the SQLite log: the paper's experiment as a named group of runs (QLAP.md §9;
-DESIGN.md, "Experiment").
+"""A study in the SQLite log: the paper's experiment as a named group of runs (§9;
+docs/design.md).
 
 The ``studies`` table lives in the same database file as the runs (``app/db.py``); each of a
 study's runs carries its ``study_id`` and ``condition``.  This module owns that table: create,
@@ -293,7 +293,7 @@ class ConditionData:
     """One condition of a study: its agents (rows) at each evaluation point (columns).
 
     ``steps`` are counted from the start of the condition's evaluated phase: the transfer
-    condition's points 150 000 + 10 000·k are reported as 10 000·k (QLAP.md §9).  NaN marks a
+    condition's points 150 000 + 10 000·k are reported as 10 000·k (§9).  NaN marks a
     point an agent has not reached.
     """
 

@@ -1,4 +1,4 @@
-"""`qlap pairs`: a saved agent's pair statistics judged by the rules of QLAP.md §3."""
+"""`qlap pairs`: a saved agent's pair statistics judged by the rules of §3."""
 
 import json
 

@@ -1,5 +1,5 @@
 """The report of a study (app/studies/report.py, app/studies/study.py) on a log written by hand: the
-curves, the CSV and the summary table carry exactly the logged numbers (QLAP.md §9)."""
+curves, the CSV and the summary table carry exactly the logged numbers (§9)."""
 
 import csv
 import math

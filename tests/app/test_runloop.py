@@ -1,4 +1,4 @@
-"""RunLoop: stepping, evaluations, checkpoints, resume, the transfer reveal (docs/contracts.md)."""
+"""RunLoop: stepping, evaluations, checkpoints, resume, the transfer reveal (docs/design.md)."""
 
 import json
 from dataclasses import replace

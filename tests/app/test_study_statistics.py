@@ -1,5 +1,5 @@
 """Statistics of a study (app/studies/statistics.py): literal values for mean ± s.e., area,
-Welch's t-test and time to half the final reward (QLAP.md §9)."""
+Welch's t-test and time to half the final reward (§9)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Actions qa(v, q): names, status, success rates, restriction 2 (QLAP.md §6)."""
+"""Actions qa(v, q): names, status, success rates, restriction 2 (§6)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""The developing agent on small synthetic worlds (QLAP.md §6–8; the paper's Algorithm 1).
+"""The developing agent on small synthetic worlds (§6–8; the paper's Algorithm 1).
 
 The world: a motor ``u`` moves a point ``x`` along [0, 6]; a switch ``light`` is on while the
 point is past the mark at 3.  Landmark learning is switched off (its own tests live with the
@@ -154,7 +154,7 @@ def _stale_pairs_created_again(**variant):
 def test_a_dbn_deleted_as_stale_is_not_created_again():
     stale, again = _stale_pairs_created_again()
     assert len(stale) > 0 and again == set()
-    # before retirement (QLAP.md §7 read literally) the deleted pairs came straight back
+    # before retirement (§7 read literally) the deleted pairs came straight back
     stale, again = _stale_pairs_created_again(retire_deleted_pairs=False)
     assert len(stale) > 0 and len(again) > 0
 

@@ -1,4 +1,4 @@
-"""The evaluation of QLAP.md §9: rewards, the babbling baseline, episode resets."""
+"""The evaluation of §9: rewards, the babbling baseline, episode resets."""
 
 import math
 

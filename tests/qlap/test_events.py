@@ -1,4 +1,4 @@
-"""Events and their identity (QLAP.md §2)."""
+"""Events and their identity (§2)."""
 
 import json
 import math

@@ -1,4 +1,4 @@
-"""Exploration: babbling, action choice (random, IAC), call counters (QLAP.md §8)."""
+"""Exploration: babbling, action choice (random, IAC), call counters (§8)."""
 
 import math
 

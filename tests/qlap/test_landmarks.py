@@ -1,4 +1,4 @@
-"""Landmarks: context cuts, event landmarks, and what a new landmark does (QLAP.md §5)."""
+"""Landmarks: context cuts, event landmarks, and what a new landmark does (§5)."""
 
 import math
 

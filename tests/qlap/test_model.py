@@ -1,4 +1,4 @@
-"""The perception façade: sensing, acting, queries, reveal and persistence (docs/contracts.md)."""
+"""The perception façade: sensing, acting, queries, reveal and persistence (docs/design.md)."""
 
 import dataclasses
 import io

@@ -1,4 +1,4 @@
-"""Quantity spaces and qualitative variables (QLAP.md §1)."""
+"""Quantity spaces and qualitative variables (§1)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Pair statistics over "soon" windows (QLAP.md §2–3)."""
+"""Pair statistics over "soon" windows (§2–3)."""
 
 import pytest
 

@@ -1,4 +1,4 @@
-"""Pushing the block: the contact effects QLAP must find (QLAP.md, "What to expect"; Fig. 2)."""
+"""Pushing the block: the contact effects QLAP must find (docs/design.md, the world; Fig. 2)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The hand moves as commanded and stops at its reach (DESIGN.md, "The world": hand)."""
+"""The hand moves as commanded and stops at its reach (docs/design.md: hand)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Random motor babble for driving the world (QLAP.md §8: held 5 to 20 steps)."""
+"""Random motor babble for driving the world (§8: held 5 to 20 steps)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Same seed and motors replay bit for bit; different seeds start differently (DESIGN.md)."""
+"""Same seed and motors replay bit for bit; different seeds start differently (docs/design.md)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from sim.world import World
 
 
 def _motors(seed: int, steps: int) -> list[tuple[float, float]]:
-    """Motor babble: a random command held for 5 to 20 steps (QLAP.md §8)."""
+    """Motor babble: a random command held for 5 to 20 steps (§8)."""
     rng = np.random.default_rng(seed)
     motors: list[tuple[float, float]] = []
     while len(motors) < steps:

@@ -1,7 +1,7 @@
-"""Babbling in the world shows the effects QLAP must find (QLAP.md, "What to expect").
+"""Babbling in the world shows the effects QLAP must find (docs/design.md, the world).
 
 40 000 steps of random motors (held 5 to 20 steps), read in agent time: the command in the
-reading at t+1 is the one the agent set at t.  Events and "soon" (k = 10) as in QLAP.md §1-2.
+reading at t+1 is the one the agent set at t.  Events and "soon" (k = 10) as in §1-2.
 """
 
 from __future__ import annotations
