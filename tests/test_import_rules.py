@@ -1,5 +1,5 @@
 """The layout's rules: ``qlap/`` imports only numpy, scipy and the standard library; ``sim/``
-never imports ``qlap`` or ``app`` (README, *Folders*)."""
+never imports ``qlap`` or ``app`` (docs/design.md, *The layout*)."""
 
 from __future__ import annotations
 

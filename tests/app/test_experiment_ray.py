@@ -49,6 +49,7 @@ def evaluations(db_path, name):
     return rows, metrics
 
 
+@pytest.mark.slow
 def test_ray_runs_the_tiny_study_like_the_process_pool(tmp_path):
     path = tmp_path / "qlap.db"
     assert main(["experiment", *TINY, "--db", str(path), "--name", "ray", "--backend", "ray"]) == 0

@@ -181,6 +181,7 @@ def test_the_same_seed_reproduces_the_same_numbers(tiny):
     assert first[("non-transfer", "0")]["metrics"] != first[("non-transfer", "1")]["metrics"]
 
 
+@pytest.mark.slow
 def test_a_killed_study_resumes_to_the_same_result(tiny):
     command = [
         sys.executable,

@@ -55,7 +55,7 @@ def test_pairs_text_follows_restriction_1_to_the_best_predictor(checkpoints, cap
     [
         ([], "give --consequent or --antecedent (or both)"),
         (["--consequent", ""], "give --consequent or --antecedent (or both)"),
-        # no bang→0: a new block's readings make no events (README, *The world*)
+        # no bang→0: a new block's readings make no events (docs/design.md, *The world*)
         (["--consequent", "bang->2"], "has no event 'bang->2'; its events on bang: bang→1"),
         (["--antecedent", "foo->1"], "it has no variable 'foo'; its variables: u_x, u_y, h_x,"),
         (["--consequent", "bang→1", "--top", "0"], "--top must be at least 1, not 0"),

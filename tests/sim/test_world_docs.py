@@ -1,4 +1,4 @@
-"""The README's variable table documents every world variable with its kind and range."""
+"""docs/design.md's variable table documents every world variable with its kind and range."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 from sim.variables import VARIABLES
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+README = Path(__file__).resolve().parents[2] / "docs" / "design.md"
 
 
 def _documented() -> dict[str, tuple[str, str]]:
