@@ -81,9 +81,11 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
 def add_episode_end_argument(parser: argparse.ArgumentParser) -> None:
     """``--episode-end {task,moved}``: when an evaluation episode ends besides on success and
     after its steps (:attr:`app.runs.loop.RunConfig.episode_end`)."""
+    from app.runs.loop import EPISODE_ENDS
+
     parser.add_argument(
         "--episode-end",
-        choices=("task", "moved"),
+        choices=EPISODE_ENDS,
         default="task",
         help="evaluation episodes end on success or after their steps (task, the default), or "
         "also once the block was moved and came to rest on the table (moved: the paper's "

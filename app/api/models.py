@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
+from app.runs.loop import EpisodeEnd
+from qlap.params import ActionChoice
 from sim.variables import SENSOR_NAMES
 
 MAX_STEPS = 100_000_000
@@ -75,14 +77,14 @@ class RunCreate(BaseModel):
     reveal_at: Int | None = Field(
         None, gt=0, le=MAX_STEPS, description="step at which hidden ones appear (≤ steps)"
     )
-    action_choice: Literal["random", "iac"] | None = Field(
-        None, description="exploration choice (default: params.action_choice, random)"
+    action_choice: ActionChoice | None = Field(
+        None, description="exploration choice, a shorthand for params.action_choice (random)"
     )
     evaluate_every: Int | None = Field(
         10_000, gt=0, le=MAX_STEPS, description="steps between evaluations; null for none"
     )
     evaluation_episodes: Int = Field(100, gt=0, le=10_000, description="episodes per evaluation")
-    episode_end: Literal["task", "moved"] = Field(
+    episode_end: EpisodeEnd = Field(
         "task",
         description="evaluation episodes end on success or after 300 steps (task), or "
         "also once the block was moved and came to rest (moved: the paper's one stroke)",

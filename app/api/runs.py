@@ -11,7 +11,7 @@ from app import db as runlog
 from app.api.deps import MAX_INT, RunId, error_responses, get_db, get_manager
 from app.api.models import Run, RunCreate, Variables
 from app.db import ACTIVE_STATUSES
-from app.runs.loop import RunConfig
+from app.runs.loop import RunConfig, RunConfigError
 from app.runs.manager import RunManager
 from qlap.params import Params
 from sim.variables import SENSOR_NAMES
@@ -40,12 +40,24 @@ def run_config(body: RunCreate) -> RunConfig:
         steps=body.steps,
         hidden=tuple(body.hidden),
         reveal_at=body.reveal_at,
-        action_choice=body.action_choice,
         evaluate_every=body.evaluate_every,
         evaluation_episodes=body.evaluation_episodes,
         episode_end=body.episode_end,
-        params=Params().with_overrides(body.params),
+        params=Params().with_overrides(_agent_settings(body)),
     )
+
+
+def _agent_settings(body: RunCreate) -> dict:
+    """``params`` with the top-level ``action_choice`` folded in (one home: ``Params``)."""
+    settings = dict(body.params)
+    if body.action_choice is not None:
+        given = settings.setdefault("action_choice", body.action_choice)
+        if given != body.action_choice:
+            raise RunConfigError(
+                f"action_choice is {body.action_choice!r} but params.action_choice is "
+                f"{given!r}: give one of them"
+            )
+    return settings
 
 
 @router.post("/runs", status_code=status.HTTP_201_CREATED, response_model=Run)

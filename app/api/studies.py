@@ -25,6 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from app.api.deps import error_responses, get_manager, get_settings
 from app.api.models import MAX_STEPS, Int
+from app.runs.loop import EpisodeEnd
 from app.runs.manager import RunLimitReached, RunManager
 from app.runs.processes import pid_alive
 from app.settings import Settings
@@ -57,7 +58,7 @@ class StudyCreate(BaseModel):
     )
     evaluate_every: Int = Field(10_000, ge=1, le=MAX_STEPS)
     episodes: Int = Field(100, ge=1, le=10_000)
-    episode_end: Literal["task", "moved"] = Field(
+    episode_end: EpisodeEnd = Field(
         "task", description="when an evaluation episode ends (moved: the paper's one stroke)"
     )
     seed: Int = Field(0, ge=0, le=2**32 - 1)

@@ -11,6 +11,7 @@ Prints a progress bar (steps/s, DBNs, closed actions) on stderr and a summary at
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -37,12 +38,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=100, help="episodes per evaluation (100)")
     add_episode_end_argument(parser)
     add_set_argument(parser)
+    from qlap.params import choices
+
     parser.add_argument(
         "--action-choice",
-        choices=("random", "iac"),
+        choices=choices("action_choice"),
         default=None,
-        help="how exploration actions are chosen (random, the paper's; or the "
-        "--set action_choice value)",
+        help="how exploration actions are chosen (random, the paper's, or iac): a shorthand "
+        "for --set action_choice=...",
     )
     parser.add_argument(
         "--checkpoint-dir",
@@ -63,6 +66,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _params(args: argparse.Namespace):
+    """``--set`` overrides with ``--action-choice`` folded in (one home: ``Params``)."""
+    params = parse_overrides(args.overrides)
+    if args.action_choice is None:
+        return params
+    if any(item.split("=", 1)[0].strip() == "action_choice" for item in args.overrides):
+        if params.action_choice != args.action_choice:
+            raise CommandError(
+                f"--action-choice {args.action_choice} but --set action_choice="
+                f"{params.action_choice}: give one of them"
+            )
+    return dataclasses.replace(params, action_choice=args.action_choice)
+
+
 def _config(args: argparse.Namespace):
     from app.runs.loop import RunConfig, RunConfigError
 
@@ -72,12 +89,11 @@ def _config(args: argparse.Namespace):
         steps=args.steps,
         hidden=hidden,
         reveal_at=args.reveal_at,
-        action_choice=args.action_choice,
         evaluate_every=args.evaluate_every or None,
         evaluation_episodes=args.episodes,
         checkpoint_every=args.checkpoint_every or None,
         episode_end=args.episode_end,
-        params=parse_overrides(args.overrides),
+        params=_params(args),
     )
     try:
         config.validate()

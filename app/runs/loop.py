@@ -22,10 +22,11 @@ import dataclasses
 import json
 import os
 import time
+import typing
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -34,8 +35,9 @@ from qlap.checkpoint import latest_checkpoint
 from qlap.evaluation import EndWhenMoved, Episodes, EvaluationResult, evaluate
 from qlap.params import Params
 
-ACTION_CHOICES = ("random", "iac")
-EPISODE_ENDS = ("moved", "task")
+EpisodeEnd = Literal["task", "moved"]
+"""When an evaluation episode ends besides on success and after its steps (:class:`RunConfig`)."""
+EPISODE_ENDS: tuple[str, ...] = typing.get_args(EpisodeEnd)
 LOOP_STATE = "runloop.json"
 
 
@@ -55,9 +57,6 @@ class RunConfig:
     """World variables hidden from the agent at the start (transfer: ``("bang", "z_f")``)."""
     reveal_at: int | None = None
     """Step after which the hidden variables are revealed; None keeps them hidden."""
-    action_choice: str | None = None
-    """How exploration actions are chosen: ``random`` [paper] or ``iac``; None (the default)
-    takes ``params.action_choice``, so ``--set action_choice=iac`` works as well."""
     evaluate_every: int | None = 10_000
     """Steps between evaluations; None or 0 for none."""
     evaluation_episodes: int = 100
@@ -65,7 +64,7 @@ class RunConfig:
     checkpoint_every: int | None = 10_000
     """Steps between checkpoints (with a checkpoint_dir); None or 0 for none."""
     params: Params = field(default_factory=Params)
-    """QLAP's parameters (an ``action_choice`` given above overrides ``params.action_choice``)."""
+    """QLAP's parameters, the agent's own settings (``action_choice`` among them)."""
     episode_steps: int = 300
     """Longest evaluation episode [paper]."""
     evaluate_after: int = 0
@@ -73,7 +72,7 @@ class RunConfig:
     reset_at_checkpoint: bool = False
     """Reset the world at each checkpoint as a resume does, so a resumed run continues exactly
     as the uninterrupted one (the experiment's agents)."""
-    episode_end: str = "task"
+    episode_end: EpisodeEnd = "task"
     """When an evaluation episode ends besides on success and after ``episode_steps``:
     ``"moved"``, once the block has been moved and come to rest on the table (the paper's "or
     until the block was moved": one stroke per episode); ``"task"``, never (§9)."""
@@ -82,24 +81,10 @@ class RunConfig:
     instead of the run's seed: a study gives agent i of both conditions the same one, so their
     evaluations are paired."""
 
-    def __post_init__(self) -> None:
-        if self.action_choice is None:
-            object.__setattr__(self, "action_choice", self.params.action_choice)
-
     def validate(self) -> None:
         """Raise :class:`RunConfigError` naming the first bad field."""
         if self.steps < 0:
             raise RunConfigError(f"steps must be at least 0, not {self.steps}")
-        if self.action_choice not in ACTION_CHOICES:
-            raise RunConfigError(
-                f"action_choice must be one of {', '.join(ACTION_CHOICES)}, not "
-                f"{self.action_choice!r}"
-            )
-        if self.params.action_choice not in (self.action_choice, "random"):
-            raise RunConfigError(
-                f"action_choice is {self.action_choice!r} but params.action_choice is "
-                f"{self.params.action_choice!r}: give one of them"
-            )
         if self.reveal_at is not None and self.reveal_at < 0:
             raise RunConfigError(f"reveal_at must be at least 0, not {self.reveal_at}")
         for name in ("evaluate_every", "checkpoint_every"):
@@ -112,10 +97,6 @@ class RunConfig:
             raise RunConfigError(
                 f"episode_end must be one of {', '.join(EPISODE_ENDS)}, not {self.episode_end!r}"
             )
-
-    @property
-    def agent_params(self) -> Params:
-        return dataclasses.replace(self.params, action_choice=self.action_choice)
 
     @property
     def evaluation_seed(self) -> int:
@@ -132,6 +113,8 @@ class RunConfig:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RunConfig:
         values = dict(data)
+        # configs logged before the agent's settings lived in ``params`` only
+        legacy_choice = values.pop("action_choice", None)
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - names)
         if unknown:
@@ -140,6 +123,9 @@ class RunConfig:
             values["hidden"] = tuple(values["hidden"])
         if isinstance(values.get("params"), Mapping):
             values["params"] = Params.from_dict(dict(values["params"]))
+        if legacy_choice is not None:
+            base = values.get("params", Params())
+            values["params"] = dataclasses.replace(base, action_choice=legacy_choice)
         return cls(**values)
 
 
@@ -195,7 +181,7 @@ class RunLoop:
             latest = latest_checkpoint(self.checkpoint_dir)
         if latest is None:
             self.reading = self.world.reset(seed=self.config.seed)
-            return Agent(self.world.variables, self.config.agent_params, seed=self.config.seed)
+            return Agent(self.world.variables, self.config.params, seed=self.config.seed)
         agent = Agent.load(latest)
         self._load_loop_state(agent.t)
         if self.config.reveal_at is not None and agent.t >= self.config.reveal_at:

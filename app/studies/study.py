@@ -33,6 +33,7 @@ import numpy as np
 import sqlite_utils
 
 from app import db as log
+from app.runs.loop import EPISODE_ENDS
 from qlap.actions import BANG_ACTION, hand_block_actions
 from qlap.params import Params
 
@@ -104,8 +105,10 @@ def check_config(config: StudyConfig) -> None:
     for name in ("agents", "steps", "evaluate_every", "episodes", "checkpoint_every"):
         if getattr(config, name) < 1:
             raise StudyError(f"{name} must be at least 1, not {getattr(config, name)}")
-    if config.episode_end not in ("task", "moved"):
-        raise StudyError(f"episode_end must be task or moved, not {config.episode_end!r}")
+    if config.episode_end not in EPISODE_ENDS:
+        raise StudyError(
+            f"episode_end must be one of {', '.join(EPISODE_ENDS)}, not {config.episode_end!r}"
+        )
     if config.steps % config.evaluate_every:
         raise StudyError("steps must be a multiple of evaluate_every")
 

@@ -101,7 +101,7 @@ def test_conditions_are_the_papers():
     # a study logged before the option existed reads as the rule it used
     old = {k: v for k, v in config.to_dict().items() if k != "episode_end"}
     assert StudyConfig.from_dict(old).episode_end == "task"
-    with pytest.raises(StudyError, match="episode_end must be task or moved, not 'x'"):
+    with pytest.raises(StudyError, match="episode_end must be one of task, moved, not 'x'"):
         StudyConfig(episode_end="x")
 
 

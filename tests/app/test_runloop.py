@@ -168,10 +168,9 @@ def test_stop_early_and_close_twice():
     "changes, message",
     [
         ({"steps": -1}, "steps"),
-        ({"action_choice": "greedy"}, "action_choice"),
         ({"reveal_at": -5}, "reveal_at"),
         ({"evaluation_episodes": 0}, "evaluation_episodes"),
-        ({"episode_end": "never"}, "episode_end must be one of moved, task, not 'never'"),
+        ({"episode_end": "never"}, "episode_end must be one of task, moved, not 'never'"),
     ],
 )
 def test_bad_configs_are_named_errors(changes, message):
@@ -180,27 +179,22 @@ def test_bad_configs_are_named_errors(changes, message):
 
 
 def test_config_round_trips_through_a_dict():
-    cfg = config(hidden=("bang", "z_f"), reveal_at=10, action_choice="iac")
+    from qlap.params import Params
+
+    cfg = config(hidden=("bang", "z_f"), reveal_at=10, params=Params(action_choice="iac"))
     assert RunConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
-    assert cfg.agent_params.action_choice == "iac"
     with pytest.raises(RunConfigError, match="unknown"):
         RunConfig.from_dict({"sed": 1})
 
 
-def test_action_choice_comes_from_params_unless_given():
+def test_the_agents_settings_live_in_params_and_old_configs_still_load():
     from qlap.params import Params
 
-    assert RunConfig().action_choice == "random"
-    # --set action_choice=iac (qlap run, qlap experiment, a study's params) is not overridden
-    from_params = RunConfig(params=Params(action_choice="iac"))
-    assert from_params.action_choice == "iac" and from_params.agent_params.action_choice == "iac"
-    assert RunConfig(action_choice="iac").agent_params.action_choice == "iac"
-    assert RunConfig.from_dict(from_params.to_dict()) == from_params
-    with pytest.raises(
-        RunConfigError,
-        match="action_choice is 'random' but params.action_choice is 'iac': give one of them",
-    ):
-        RunConfig(action_choice="random", params=Params(action_choice="iac")).validate()
+    assert "action_choice" not in RunConfig().to_dict()
+    assert RunConfig().params.action_choice == "random"
+    # a config logged when the run had its own action_choice: folded into params
+    old = {**RunConfig().to_dict(), "action_choice": "iac"}
+    assert RunConfig.from_dict(old).params == Params(action_choice="iac")
 
 
 def test_the_real_world_runs_a_short_loop():
