@@ -119,6 +119,8 @@ def _bar(snapshot: dict, steps: int, started: float) -> str:
 
 
 def _summary(loop, snapshot: dict, seconds: float) -> dict:
+    from app.runs.loop import short_evaluation
+
     structure = loop.agent.structure()
     return {
         "step": loop.t,
@@ -140,18 +142,7 @@ def _summary(loop, snapshot: dict, seconds: float) -> dict:
         ],
         "evaluations": [
             {
-                **{
-                    k: e[k]
-                    for k in (
-                        "step",
-                        "mean_reward",
-                        "stderr",
-                        "success_rate",
-                        "baseline_mean_reward",
-                        "baseline_stderr",
-                        "has_task_action",
-                    )
-                },
+                **short_evaluation(e),
                 # episodes in which qa(bang, 1) was called, and those of them that succeeded
                 # (None in evaluations of old logs)
                 "called_episodes": e.get("called_episodes"),

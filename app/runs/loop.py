@@ -326,7 +326,8 @@ class RunLoop:
         data["block_moved_steps"] = int(getattr(self.world, "block_moved_steps", 0))
         data["hidden"] = list(getattr(self.world, "hidden", ()))
         data["evaluations"] = len(self.evaluations)
-        data["last_evaluation"] = _short(self.evaluations[-1]) if self.evaluations else None
+        last = self.evaluations[-1] if self.evaluations else None
+        data["last_evaluation"] = None if last is None else short_evaluation(last)
         return data
 
     def close(self) -> None:
@@ -342,7 +343,8 @@ class RunLoop:
         self.close()
 
 
-def _short(evaluation: Mapping[str, Any]) -> dict:
+def short_evaluation(evaluation: Mapping[str, Any]) -> dict:
+    """An evaluation's headline numbers (the snapshot's ``last_evaluation``, ``qlap run``)."""
     keys = (
         "step",
         "mean_reward",
