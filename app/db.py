@@ -431,6 +431,16 @@ class RunLog:
                 "delete from scene_chunks where run_id = ? and start > ?", [run_id, after]
             )
 
+    def forget_after(self, run_id: int, step: int) -> None:
+        """Drop what run ``run_id`` logged after ``step``: resumed from the checkpoint of that
+        step, it logs it again."""
+        self.flush()
+        with self.db.atomic():
+            for table in ("metrics", "evaluations", "landmark_changes", "action_changes"):
+                self.db.execute(
+                    f"delete from {table} where run_id = ? and step > ?", [run_id, step]
+                )
+
     def log_step(self, run_id: int, step: int) -> None:
         """Buffer the run row's ``step`` (the last step logged)."""
         self._steps[run_id] = int(step)

@@ -21,7 +21,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Depends, HTTPException, Query, status
 from fastapi import Path as FastPath
 from fastapi.responses import PlainTextResponse
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from app.api.deps import error_responses, get_manager, get_settings
 from app.api.models import MAX_STEPS, Int
@@ -69,6 +69,36 @@ class StudyCreate(BaseModel):
         le=MAX_WORKERS,
         description="agents run at once (counted in QLAP_MAX_RUNS)",
     )
+    backend: Literal["process", "ray"] = Field(
+        "process", description="local worker processes, or a Ray cluster (ray_address)"
+    )
+    ray_address: str | None = Field(
+        None,
+        min_length=1,
+        max_length=300,
+        pattern=r"^(auto|(ray://)?[A-Za-z0-9_.\-\[\]:]+:[0-9]{1,5})$",
+        description="the cluster to join, e.g. 10.0.0.5:6379 or ray://head:10001 (default: a "
+        "local Ray)",
+    )
+    checkpoints: str | None = Field(
+        None,
+        min_length=1,
+        max_length=1000,
+        pattern=r"^(/[^/\x00-\x1f]|(s3|gs|gcs|az|abfs|abfss)://)[^\x00-\x1f]*$",
+        description="the agents' checkpoint store: an existing absolute folder every node "
+        "sees, or an s3://, gs:// or az:// URL (default: the server's checkpoint folder)",
+    )
+
+    @model_validator(mode="after")
+    def _how_it_runs(self) -> StudyCreate:
+        if self.backend == "ray" and self.ray_address is None:
+            raise ValueError("backend ray needs the ray_address of a cluster to join")
+        if self.ray_address is not None and self.backend != "ray":
+            raise ValueError("ray_address needs backend ray")
+        if self.checkpoints and "://" not in self.checkpoints:
+            if not Path(self.checkpoints).is_dir():
+                raise ValueError(f"checkpoints: no folder {self.checkpoints!r}")
+        return self
 
 
 class Study(BaseModel):
@@ -82,6 +112,8 @@ class Study(BaseModel):
     error: str | None
     created: str
     finished: str | None
+    checkpoints: str | None = None
+    """The checkpoint store its agents use (None: the server's checkpoint folder)."""
     alive: bool
     progress: dict[str, dict[str, int]]
 
@@ -123,8 +155,10 @@ def create_study(body: StudyCreate, settings: SettingsDep, manager: Manager) -> 
     """Create a study and start its process; 422 for a config that cannot run, 409 for a
     name taken by another config, 429 (and nothing created) when its workers do not fit the
     process budget (``QLAP_MAX_RUNS``, shared with the runs)."""
-    if body.workers + manager.budget_used() > settings.max_runs:
-        raise RunLimitReached(settings.max_runs, manager.budget_used(), body.workers, True)
+    # on a cluster the agents run on its nodes: here only the driver counts
+    local = body.workers if body.backend == "process" else 1
+    if local + manager.budget_used() > settings.max_runs:
+        raise RunLimitReached(settings.max_runs, manager.budget_used(), local, True)
     try:
         config = experiment.StudyConfig(
             agents=body.agents,
@@ -142,14 +176,28 @@ def create_study(body: StudyCreate, settings: SettingsDep, manager: Manager) -> 
         record = experiment.open_study(settings.db_path, config, body.name)
     except experiment.StudyError as error:
         raise HTTPException(status.HTTP_409_CONFLICT, str(error)) from None
+    options = _execution(body)
     manager.start_study(
-        record.id, body.workers, lambda: start_process(settings, record.id, body.workers)
+        record.id, local, lambda: start_process(settings, record.id, body.workers, options)
     )
     return _model(settings, record)
 
 
-def start_process(settings: Settings, study_id: int, workers: int) -> subprocess.Popen:
-    """Start ``qlap experiment --resume ID`` detached, its output in ``studies/study-ID.log``."""
+def _execution(body: StudyCreate) -> list[str]:
+    """The ``qlap experiment`` options of how a study runs (not part of its config)."""
+    options = ["--backend", body.backend]
+    if body.ray_address:
+        options += ["--ray-address", body.ray_address]
+    if body.checkpoints:
+        options += ["--checkpoints", body.checkpoints]
+    return options
+
+
+def start_process(
+    settings: Settings, study_id: int, workers: int, options: list[str] | None = None
+) -> subprocess.Popen:
+    """Start ``qlap experiment --resume ID`` detached, its output in ``studies/study-ID.log``;
+    ``options`` say how it runs (backend, cluster, checkpoint store)."""
     folder = Path(settings.data_dir) / "studies"
     folder.mkdir(parents=True, exist_ok=True)
     command = [
@@ -162,6 +210,7 @@ def start_process(settings: Settings, study_id: int, workers: int) -> subprocess
         "--workers",
         str(workers),
         "--no-progress",
+        *(options or []),
     ]
     environment = {
         **os.environ,

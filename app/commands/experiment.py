@@ -69,6 +69,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--ray-address", default=None, help="Ray cluster to join (default: start a local Ray)"
     )
     parser.add_argument(
+        "--checkpoints",
+        default=None,
+        metavar="STORE",
+        help="where agents keep their checkpoints: a folder every node sees, or a URL "
+        "(s3://bucket/path, gs://..., through fsspec); default <data>/checkpoints/<db name>; "
+        "a study keeps the store it was first run with",
+    )
+    parser.add_argument(
         "--name",
         default=None,
         help="the study's name (default from its size and seed); "
@@ -108,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
             on_poll=bars.update if bars else (lambda: None),
             ray_address=args.ray_address,
             keep_checkpoints=args.keep_checkpoints,
+            store=args.checkpoints,
         )
     except experiment.StudyError as error:
         raise CommandError(str(error)) from None

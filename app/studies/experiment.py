@@ -10,6 +10,7 @@ run again (same name) picks up each unfinished agent from its last checkpoint.
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import math
 import multiprocessing
 import os
@@ -23,6 +24,8 @@ from pathlib import Path
 
 from app.runs.processes import pid_alive
 from app.studies import study
+from app.studies.sink import LogClient, Sink
+from app.studies.store import CheckpointStore, StoreError
 from app.studies.study import (  # noqa: F401  (the study's config, re-exported)
     BACKENDS,
     CONDITIONS,
@@ -39,18 +42,20 @@ from app.studies.study import (  # noqa: F401  (the study's config, re-exported)
 
 @dataclass(frozen=True)
 class AgentTask:
-    """Everything a worker needs to run (or resume) one agent of a study; picklable."""
+    """Everything a worker needs to run (or resume) one agent of a study; picklable.
 
-    db_path: str
+    It holds no path to the log: only the driver writes it (:mod:`app.studies.sink`)."""
+
     checkpoint_root: str
+    """The checkpoint store: a folder or an fsspec URL (:mod:`app.studies.store`)."""
     study_id: int
     study_name: str
     condition: str
     index: int
     config: StudyConfig
     log_every: int
-    keep_checkpoints: int = 1
-    """Agent checkpoints kept per run, newest first; 0 keeps all (about 60 MB each late on)."""
+    run_id: int | None = None
+    """The run's row, made by the driver before the task is sent."""
 
     @property
     def run_name(self) -> str:
@@ -59,20 +64,18 @@ class AgentTask:
 
 
 def tasks_of(
-    study_id: int, name: str, config: StudyConfig, settings, keep_checkpoints: int = 1
+    study_id: int, name: str, config: StudyConfig, settings, store: str | None = None
 ) -> list[AgentTask]:
     """One task per agent per condition, conditions interleaved so both progress together."""
     return [
         AgentTask(
-            str(settings.db_path),
-            str(settings.checkpoint_root),
+            store or str(settings.checkpoint_root),
             study_id,
             name,
             condition,
             index,
             config,
             settings.log_every,
-            keep_checkpoints,
         )
         for index in range(config.agents)
         for condition in config.conditions
@@ -110,14 +113,21 @@ def run_study(
     on_poll: Callable[[], None] = lambda: None,
     ray_address: str | None = None,
     keep_checkpoints: int = 1,
+    store: str | None = None,
 ) -> list[dict]:
-    """Run (or resume) every agent of the study ``record``; its status follows in the log."""
+    """Run (or resume) every agent of the study ``record``; its status follows in the log.
+
+    ``store``: where the agents' checkpoints go (a folder or an fsspec URL; default the
+    settings' checkpoint folder); ``keep_checkpoints`` acknowledged ones are kept per run."""
 
     config = StudyConfig.from_dict(record.config)
+    root = _checkpoint_store(record, settings, store)
     study.set_status(settings.db_path, record.id, "running")
     try:
-        tasks = tasks_of(record.id, record.name, config, settings, keep_checkpoints)
-        outcomes = run_tasks(tasks, workers, backend, on_poll, ray_address)
+        tasks = tasks_of(record.id, record.name, config, settings, root)
+        outcomes = run_tasks(
+            tasks, workers, backend, on_poll, ray_address, settings.db_path, keep_checkpoints
+        )
     except BaseException as error:
         interrupted = isinstance(error, KeyboardInterrupt | SystemExit)
         study.set_status(
@@ -129,6 +139,24 @@ def run_study(
         raise
     study.set_status(settings.db_path, record.id, outcome_status(outcomes))
     return outcomes
+
+
+def _checkpoint_store(record, settings, store: str | None) -> str:
+    """The study's checkpoint store: the one it was first run with, recorded in the log; a
+    resume that names another is refused (its agents would not find their checkpoints)."""
+    chosen = record.checkpoints or store or str(settings.checkpoint_root)
+    if store is not None and record.checkpoints is not None and store != record.checkpoints:
+        raise StudyError(
+            f"study {record.id} keeps its checkpoints in {record.checkpoints!r}; resume it "
+            "with that store (or without --checkpoints)"
+        )
+    try:
+        CheckpointStore(chosen)  # a store that cannot be used is refused before anything runs
+    except StoreError as error:
+        raise StudyError(str(error)) from None
+    if record.checkpoints is None:
+        study.set_checkpoints(settings.db_path, record.id, chosen)
+    return chosen
 
 
 def outcome_status(outcomes: Sequence[dict]) -> str:
@@ -148,53 +176,103 @@ def run_tasks(
     backend: str = "process",
     on_poll: Callable[[], None] = lambda: None,
     ray_address: str | None = None,
+    db_path: str | Path | None = None,
+    keep_checkpoints: int = 1,
 ) -> list[dict]:
-    """Run the tasks ``workers`` at a time on ``backend``; ``on_poll`` is called about every
-    second (progress bars).  Returns each task's outcome, in order."""
-    if backend == "ray":
-        return _run_on_ray(tasks, workers, on_poll, ray_address)
-    if backend != "process":
+    """Run the tasks ``workers`` at a time on ``backend``, this process alone writing the log
+    at ``db_path`` (:mod:`app.studies.sink`); ``on_poll`` is called about every second
+    (progress bars).  Returns each task's outcome, in order."""
+    if backend not in BACKENDS:
         raise StudyError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
-    return _run_on_processes(tasks, workers, on_poll)
+    if db_path is None:
+        raise StudyError("run_tasks needs the log's path (db_path)")
+    from app import db
+
+    stores = {task.checkpoint_root: CheckpointStore(task.checkpoint_root) for task in tasks}
+    log = db.RunLog(db_path)
+    try:
+        prepared = [_prepare(log, stores[task.checkpoint_root], task) for task in tasks]
+        todo = [task for task, status in prepared if status != "finished"]
+        if todo:
+            store = stores[todo[0].checkpoint_root]
+            run = _run_on_ray if backend == "ray" else _run_on_processes
+            run(todo, workers, on_poll, log, store, keep_checkpoints, ray_address)
+        return [_outcome(log, task) for task, _ in prepared]
+    finally:
+        log.close()
+
+
+def _prepare(log, store: CheckpointStore, task: AgentTask) -> tuple[AgentTask, str]:
+    """The run's row (made when new) and status; a run logged before checkpoints were
+    acknowledged gets its newest checkpoint within what the log holds acknowledged."""
+    run_id, status = _find_or_create_run(log, task)
+    if store.acknowledged(run_id) is None and store.steps(run_id):
+        logged = _run_step(log, run_id)
+        caught_up = [s for s in store.steps(run_id) if s <= logged]
+        if caught_up:
+            store.acknowledge(run_id, caught_up[-1], keep=0)
+    return dataclasses.replace(task, run_id=run_id), status
 
 
 def _run_on_processes(
-    tasks: Sequence[AgentTask], workers: int, on_poll: Callable[[], None]
-) -> list[dict]:
+    tasks: Sequence[AgentTask],
+    workers: int,
+    on_poll: Callable[[], None],
+    log,
+    store: CheckpointStore,
+    keep: int,
+    ray_address: str | None = None,
+) -> None:
     context = multiprocessing.get_context("spawn")
     stop = context.Event()
+    channel = context.Queue()
+    sink = Sink(log, channel, store, keep)
     pool = concurrent.futures.ProcessPoolExecutor(
         max_workers=max(1, min(workers, len(tasks))),
         mp_context=context,
         initializer=_init_worker,
-        initargs=(stop, os.getpid()),
+        initargs=(stop, os.getpid(), channel),
     )
     futures = [pool.submit(run_agent, task) for task in tasks]
     try:
-        _wait(futures, on_poll)
+        _wait(futures, lambda: (sink.drain(), on_poll()))
     except BaseException:
-        # Ask the running agents to checkpoint and leave; queued ones never start.
+        # Ask the running agents to checkpoint and leave; queued ones never start. What the
+        # ones that ran logged on their way out is written before this process goes.
         stop.set()
         pool.shutdown(wait=True, cancel_futures=True)
+        started = {t.run_id for t, f in zip(tasks, futures, strict=True) if not f.cancelled()}
+        sink.wait_for(started, timeout=10.0)
         raise
     pool.shutdown(wait=True)
-    return [f.result() for f in futures]
+    sink.wait_for({task.run_id for task in tasks}, timeout=60.0)
+    channel.close()
 
 
 def _wait(futures: list, on_poll: Callable[[], None]) -> None:
     pending = set(futures)
+    last_poll = 0.0
     while pending:
-        done, pending = concurrent.futures.wait(pending, timeout=1.0)
-        on_poll()
+        done, pending = concurrent.futures.wait(pending, timeout=POLL_SECONDS)
+        if time.monotonic() - last_poll >= POLL_SECONDS or not pending:
+            on_poll()
+            last_poll = time.monotonic()
         for future in done:
             future.result()
 
 
 def _run_on_ray(
-    tasks: Sequence[AgentTask], workers: int, on_poll: Callable[[], None], address: str | None
-) -> list[dict]:
+    tasks: Sequence[AgentTask],
+    workers: int,
+    on_poll: Callable[[], None],
+    log,
+    store: CheckpointStore,
+    keep: int,
+    address: str | None = None,
+) -> None:
     try:
         import ray
+        from ray.util.queue import Queue
     except ImportError:
         raise StudyError("the ray backend needs Ray: pip install 'qlap[ray]'") from None
     started_here = not ray.is_initialized()
@@ -205,14 +283,23 @@ def _run_on_ray(
             include_dashboard=False,
             log_to_driver=False,
         )
-    remote = ray.remote(num_cpus=1, max_retries=0)(run_agent)
     try:
-        refs = [remote.remote(task) for task in tasks]
+        channel = Queue()
+        sink = Sink(log, channel, store, keep, local_pids=False)
+        # A task whose worker died (a node lost, a process killed) runs again: the agent
+        # resumes from its acknowledged checkpoint and the driver drops what came after it.
+        remote = ray.remote(num_cpus=1, max_retries=RAY_RETRIES)(_run_agent_on_ray)
+        refs = [remote.remote(task, channel) for task in tasks]
         pending = list(refs)
+        last_poll = 0.0
         while pending:
-            _, pending = ray.wait(pending, num_returns=len(pending), timeout=1.0)
-            on_poll()
-        return ray.get(refs)
+            _, pending = ray.wait(pending, num_returns=len(pending), timeout=POLL_SECONDS)
+            sink.drain()
+            if time.monotonic() - last_poll >= 1.0 or not pending:
+                on_poll()
+                last_poll = time.monotonic()
+        ray.get(refs)
+        sink.wait_for({task.run_id for task in tasks}, timeout=60.0)
     finally:
         if started_here:
             ray.shutdown()
@@ -220,8 +307,14 @@ def _run_on_ray(
 
 # --- one agent, inside a worker ----------------------------------------------------------
 
+POLL_SECONDS = 0.2
+"""How often the driver drains the agents' log (and at most how long a row waits)."""
+RAY_RETRIES = 3
+"""Times Ray runs an agent's task again after its worker died."""
+
 _STOP = None
 _PARENT: int | None = None
+_CHANNEL = None
 
 
 _BUSY = threading.Event()
@@ -229,10 +322,11 @@ ORPHAN_GRACE_SECONDS = 60.0
 """How long an orphaned worker waits for its agent to checkpoint-and-stop before it exits."""
 
 
-def _init_worker(stop, parent_pid: int) -> None:
-    """Pool initializer: the stop event, the parent to watch, and Ctrl-C left to the parent."""
-    global _STOP, _PARENT
-    _STOP, _PARENT = stop, parent_pid
+def _init_worker(stop, parent_pid: int, channel=None) -> None:
+    """Pool initializer: the stop event, the parent to watch, the log's channel, and Ctrl-C
+    left to the parent."""
+    global _STOP, _PARENT, _CHANNEL
+    _STOP, _PARENT, _CHANNEL = stop, parent_pid, channel
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_exit_when_orphaned, args=(parent_pid,), daemon=True).start()
 
@@ -256,50 +350,59 @@ def _abandoned() -> bool:
     return stopped or (_PARENT is not None and os.getppid() != _PARENT)
 
 
-def run_agent(task: AgentTask) -> dict:
-    """Run one agent to its end (resuming from its checkpoint when it has one), logging into
-    the study; returns ``{"run_id", "condition", "index", "status", "step"}``.  A crash marks
-    the run ``failed`` with its error and does not stop the study's other agents."""
-    from app import db
+def _run_agent_on_ray(task: AgentTask, channel) -> dict:
+    return run_agent(task, channel)
 
+
+def run_agent(task: AgentTask, channel=None) -> dict:
+    """Run one agent to its end (resuming from its acknowledged checkpoint when it has one),
+    logging through ``channel`` (default: the pool worker's) to the driver; returns
+    ``{"run_id", "condition", "index", "status", "step"}``.  A crash marks the run ``failed``
+    with its error and does not stop the study's other agents."""
+    client = LogClient(channel if channel is not None else _CHANNEL)
     if _abandoned():
-        return {
-            "run_id": None,
-            "condition": task.condition,
-            "index": task.index,
-            "status": "interrupted",
-            "step": None,
-        }
+        outcome = _agent_outcome(task, "interrupted", None)
+        client.end(outcome)
+        return outcome
     _BUSY.set()
-    log = db.RunLog(task.db_path)
-    run_id = None
+    step = None
     try:
-        run_id, status = _find_or_create_run(log, task)
-        if status != "finished":
-            status = _resume_and_drive(log, run_id, task)
-        return _outcome(run_id, task, status, _run_step(log, run_id))
+        status, step = _resume_and_drive(client, task)
+        outcome = _agent_outcome(task, status, step)
     except Exception as error:
-        if run_id is None:
-            raise
-        log.set_status(run_id, "failed", error=_describe(error))
-        return _outcome(run_id, task, "failed", _run_step(log, run_id))
+        client.set_status(task.run_id, "failed", error=_describe(error))
+        outcome = _agent_outcome(task, "failed", step)
     finally:
-        log.close()
         _BUSY.clear()
+    client.end(outcome)
+    return outcome
 
 
-def _resume_and_drive(log, run_id: int, task: AgentTask) -> str:
-    """Build the loop from the run's latest checkpoint (if any), run it; its final status."""
+def _agent_outcome(task: AgentTask, status: str, step: int | None) -> dict:
+    return {
+        "run_id": task.run_id,
+        "condition": task.condition,
+        "index": task.index,
+        "status": status,
+        "step": step,
+    }
+
+
+def _resume_and_drive(log, task: AgentTask) -> tuple[str, int]:
+    """Build the loop from the run's acknowledged checkpoint (if any), run it; its final
+    status and step."""
     from app.runs.loop import RunLoop
     from app.runs.record import SceneRecorder
     from app.runs.worker import Watch
 
-    checkpoint_dir = Path(task.checkpoint_root) / f"run-{run_id}"
+    run_id = task.run_id
+    store = CheckpointStore(task.checkpoint_root)
+    folder, resume = store.prepare(run_id)
     config = run_config(task.config, task.condition, task.index)
-    loop = RunLoop(config, checkpoint_dir=checkpoint_dir, resume=_has_checkpoint(checkpoint_dir))
+    loop = RunLoop(config, checkpoint_dir=folder, resume=resume)
     try:
-        _forget_after(log, run_id, loop.t)
-        log.update_run(run_id, pid=os.getpid(), checkpoint=str(checkpoint_dir), step=loop.t)
+        log.forget_after(run_id, loop.t)
+        log.update_run(run_id, pid=os.getpid(), checkpoint=store.run_path(run_id), step=loop.t)
         log.set_status(run_id, "running")
 
         scene = SceneRecorder(run_id) if hasattr(loop.world, "block_pose") else None
@@ -318,6 +421,10 @@ def _resume_and_drive(log, run_id: int, task: AgentTask) -> str:
                 log.log_scene(scene.take_rows())
             log.update_run(run_id, step=int(snapshot["step"]))  # flushes the metrics row too
 
+        def on_checkpoint(path: Path) -> None:
+            store.push(run_id, folder, loop.t)
+            log.checkpoint(run_id, loop.t)
+
         if loop.t > 0:
             on_progress(loop.snapshot())
         loop.run(
@@ -325,7 +432,7 @@ def _resume_and_drive(log, run_id: int, task: AgentTask) -> str:
             on_progress=on_progress,
             progress_every=math.gcd(task.log_every, task.config.evaluate_every),
             on_evaluation=lambda step, result: log.log_evaluation(run_id, step, result),
-            on_checkpoint=lambda path: prune_checkpoints(checkpoint_dir, task.keep_checkpoints),
+            on_checkpoint=on_checkpoint,
         )
         status = "finished" if loop.t >= config.steps else "interrupted"
         if scene is not None:
@@ -333,9 +440,10 @@ def _resume_and_drive(log, run_id: int, task: AgentTask) -> str:
             log.log_scene(scene.take_rows())
         log.update_run(run_id, step=loop.t)
         log.set_status(run_id, status)
-        return status
+        return status, loop.t
     finally:
         loop.close()
+        store.finish(run_id, folder)
 
 
 def _describe(error: BaseException) -> str:
@@ -363,47 +471,23 @@ def _find_or_create_run(log, task: AgentTask) -> tuple[int, str]:
     return run_id, "created"
 
 
-def prune_checkpoints(directory: Path, keep: int) -> list[Path]:
-    """Delete all but the newest ``keep`` agent checkpoints (``step-<t>.json``/``.npz``) in
-    ``directory``; ``keep=0`` deletes none.  A resume needs only the newest."""
-    if keep < 1:
-        return []
-    steps = sorted(
-        int(p.stem.split("-", 1)[1])
-        for p in directory.glob("step-*.json")
-        if p.stem.split("-", 1)[1].isdigit()
-    )
-    removed = []
-    for step in steps[:-keep]:
-        for suffix in (".json", ".npz"):
-            path = directory / f"step-{step}{suffix}"
-            path.unlink(missing_ok=True)
-            removed.append(path)
-    return removed
-
-
-def _has_checkpoint(directory: Path) -> bool:
-    return directory.is_dir() and any(directory.glob("*.json"))
-
-
-def _forget_after(log, run_id: int, step: int) -> None:
-    """Drop what was logged after the checkpoint being resumed from: it will be logged again."""
-    with log.db.atomic():
-        for table in ("metrics", "evaluations", "landmark_changes", "action_changes"):
-            log.db.execute(f"delete from {table} where run_id = ? and step > ?", [run_id, step])
-
-
 def _run_step(log, run_id: int) -> int:
     return int(next(log.db.query("select step from runs where id = ?", [run_id]))["step"] or 0)
 
 
-def _outcome(run_id: int, task: AgentTask, status: str, step: int) -> dict:
+def _outcome(log, task: AgentTask) -> dict:
+    """A task's outcome as the log has it (the driver's view, whatever happened to the
+    agent's process)."""
+    row = next(log.db.query("select status, step from runs where id = ?", [task.run_id]))
+    status = row["status"]
+    if status not in ("finished", "failed"):
+        status = "interrupted"
     return {
-        "run_id": run_id,
+        "run_id": task.run_id,
         "condition": task.condition,
         "index": task.index,
         "status": status,
-        "step": step,
+        "step": int(row["step"] or 0),
     }
 
 

@@ -174,6 +174,8 @@ class StudyRecord:
     error: str | None
     created: str
     finished: str | None
+    checkpoints: str | None = None
+    """The checkpoint store its agents use (a folder or a URL); None: the settings' folder."""
 
     def to_dict(self) -> dict:
         """JSON-ready."""
@@ -197,8 +199,10 @@ def connect(db_path: str | Path) -> Iterator[sqlite_utils.Database]:
 
 
 def ensure_table(db: sqlite_utils.Database) -> None:
-    """Create the ``studies`` table if it is missing."""
+    """Create the ``studies`` table if it is missing (and add columns a newer version has)."""
     if "studies" in db.table_names():
+        if "checkpoints" not in db["studies"].columns_dict:
+            db["studies"].add_column("checkpoints", str)
         return
     db["studies"].create(
         {
@@ -210,6 +214,7 @@ def ensure_table(db: sqlite_utils.Database) -> None:
             "error": str,
             "created": str,
             "finished": str,
+            "checkpoints": str,
         },
         pk="id",
         not_null={"name", "config", "status", "created"},
@@ -261,6 +266,13 @@ def set_status(
         return _record(db["studies"].get(study_id))
 
 
+def set_checkpoints(db_path: str | Path, study_id: int, root: str) -> StudyRecord:
+    """Record the checkpoint store of a study (its first run chooses it)."""
+    with connect(db_path) as db:
+        db["studies"].update(study_id, {"checkpoints": root})
+        return _record(db["studies"].get(study_id))
+
+
 def _record(row: dict) -> StudyRecord:
     return StudyRecord(
         id=int(row["id"]),
@@ -271,6 +283,7 @@ def _record(row: dict) -> StudyRecord:
         error=row.get("error"),
         created=row["created"],
         finished=row.get("finished"),
+        checkpoints=row.get("checkpoints"),
     )
 
 

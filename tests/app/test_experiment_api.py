@@ -85,3 +85,39 @@ def test_errors_are_named(client):
 def test_stopping_a_finished_study_is_a_conflict(client, finished_study):
     assert client.post(f"/api/studies/{finished_study}/stop").status_code == 409
     assert client.post(f"/api/studies/{finished_study}/resume").status_code == 409
+
+
+@pytest.mark.parametrize(
+    "fields, message",
+    [
+        ({"ray_address": "10.0.0.5:6379"}, "ray_address needs backend ray"),
+        ({"backend": "ray", "ray_address": "head; rm -rf /"}, "ray_address"),
+        ({"checkpoints": "relative/folder"}, "checkpoints"),
+        ({"checkpoints": "http://example.com/x"}, "checkpoints"),
+        ({"backend": "slurm"}, "backend"),
+        ({"backend": "ray"}, "backend ray needs the ray_address"),
+        ({"checkpoints": "/no/such/folder/anywhere"}, "no folder"),
+    ],
+)
+def test_how_a_study_runs_is_validated(client, fields, message):
+    response = client.post("/api/studies", json={**TINY, **fields})
+    assert response.status_code == 422
+    assert message in response.text
+
+
+def test_a_study_keeps_the_checkpoint_store_it_was_started_with(client, wait_for, tmp_path):
+    store = tmp_path / "shared-store"
+    store.mkdir()
+    response = client.post(
+        "/api/studies", json={**TINY, "name": "stored", "checkpoints": str(store)}
+    )
+    assert response.status_code == 201, response.text
+    study_id = response.json()["id"]
+    wait_for(
+        lambda: client.get(f"/api/studies/{study_id}").json()["status"] in ("finished", "failed"),
+        timeout=120,
+    )
+    shown = client.get(f"/api/studies/{study_id}").json()
+    assert (shown["status"], shown["checkpoints"]) == ("finished", str(store))
+    runs = client.get("/api/runs", params={"study_id": study_id}).json()
+    assert sorted(p.name for p in store.iterdir()) == sorted(f"run-{r['id']}" for r in runs)
