@@ -7,7 +7,8 @@ input 422 with a message naming the field, a log that cannot be written 503 with
 reason; anything else is a 500 whose body says only that (the traceback goes to the server's
 log).  Every request passes :class:`app.api.guard.Guard` first (Host, Origin, JSON bodies, the
 1 MB body limit, the token).  plotly.js comes from the installed ``plotly`` package, so the
-dashboard works offline.
+dashboard works offline; static files are gzipped.  The dashboard, the API and the 3D timeline
+(drawn by the page from the recorded scene) all come through this one app's port.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from pathlib import Path
 import plotly
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
+from fastapi.middleware.gzip import GZipMiddleware
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
@@ -42,7 +44,9 @@ from app.runs.manager import (
 )
 from app.settings import Settings
 
-STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
+STATIC_DIR = Path(__file__).resolve().parent / "static"
+"""The dashboard's files, package data of ``app`` (so a non-editable install serves them)."""
+GZIP_MIN_BYTES = 1000
 PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
 ROUTERS = (
     "app.api.runs",
@@ -79,6 +83,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(sqlite3.Error, _database_error)
     app.add_exception_handler(Exception, _server_error)
+    # gzip (plotly.min.js: 4.8 MB → 1.4 MB); Starlette leaves event streams uncompressed
+    app.add_middleware(GZipMiddleware, minimum_size=GZIP_MIN_BYTES)
     app.add_middleware(Guard, settings=settings)
     _serve_files(app)
     _health(app)
@@ -164,6 +170,10 @@ def _serve_files(app: FastAPI) -> None:
     @app.get("/", include_in_schema=False)
     def index() -> FileResponse:
         return FileResponse(STATIC_DIR / "index.html")
+
+    @app.get("/favicon.ico", include_in_schema=False)
+    def favicon() -> FileResponse:
+        return FileResponse(STATIC_DIR / "favicon.svg", media_type="image/svg+xml")
 
     if STATIC_DIR.is_dir():
         app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")

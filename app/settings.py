@@ -6,7 +6,8 @@
 | ``QLAP_DATA`` | folder of ``QLAP_DB`` | checkpoints: ``checkpoints/<db name>/run-<id>/`` |
 | ``QLAP_MAX_RUNS`` | ``os.cpu_count()`` | most runs going at once (more → HTTP 429) |
 | ``QLAP_LOG_EVERY`` | ``500`` | steps between metrics rows |
-| ``QLAP_VIEW`` | ``1`` | ``0`` runs workers without the viser 3D view |
+| ``QLAP_VIEW`` | ``0`` | ``1`` gives each worker its own live viser view on a port of its own
+  (the dashboard's 3D timeline needs none: it draws the recorded scene) |
 | ``QLAP_VIEW_FPS`` | ``30`` | most frames a second the 3D view sends, in wall time |
 | ``QLAP_STOP_TIMEOUT`` | ``60`` | seconds a stopping worker gets before it is terminated |
 | ``QLAP_MAX_STREAMS`` | ``32`` | most live-update streams open at once (more → HTTP 429) |
@@ -40,8 +41,9 @@ class Settings:
     """Most runs going at once (``QLAP_MAX_RUNS``)."""
     log_every: int = 500
     """Steps between metrics rows (``QLAP_LOG_EVERY``)."""
-    view: bool = True
-    """Whether workers host the viser 3D view (``QLAP_VIEW``)."""
+    view: bool = False
+    """Whether workers host their own live viser view on a port of their own (``QLAP_VIEW``);
+    the dashboard's 3D timeline draws the recorded scene through the app's port instead."""
     view_fps: float = 30.0
     """Most 3D frames a second, in wall time (``QLAP_VIEW_FPS``)."""
     stop_timeout: float = 60.0
@@ -83,7 +85,7 @@ class Settings:
             data_dir=Path(env.get("QLAP_DATA", str(db_path.parent))),
             max_runs=_positive_int(env, "QLAP_MAX_RUNS", os.cpu_count() or 1),
             log_every=_positive_int(env, "QLAP_LOG_EVERY", 500),
-            view=_flag(env, "QLAP_VIEW", True),
+            view=_flag(env, "QLAP_VIEW", False),
             view_fps=float(_positive_int(env, "QLAP_VIEW_FPS", 30)),
             stop_timeout=float(_positive_int(env, "QLAP_STOP_TIMEOUT", 60)),
             max_streams=_positive_int(env, "QLAP_MAX_STREAMS", 32),

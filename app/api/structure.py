@@ -15,6 +15,7 @@ from fastapi import APIRouter, Depends, HTTPException, Query, status
 from app import db as runlog
 from app.api.deps import MAX_INT, RunId, error_responses, get_db, get_settings
 from app.api.models import Actions, Dbns, Ladder, Landmarks, Pairs
+from app.runs.hierarchy import hierarchy
 from app.settings import Settings
 
 router = APIRouter(prefix="/api/runs/{run_id}", tags=["structure"], responses=error_responses())
@@ -49,6 +50,14 @@ def actions(run_id: RunId, database: Database) -> Actions:
     step, learned = _latest(database, run_id)
     changes = runlog.rows_of(database, "action_changes", run_id)
     return Actions(step=step, actions=learned.get("actions") or [], changes=changes)
+
+
+@router.get("/hierarchy")
+def action_hierarchy(run_id: RunId, database: Database) -> dict[str, Any]:
+    """The actions with their plans nested, each plan's DBN and subaction, and what each
+    variable means (app/runs/hierarchy.py), from the latest logged structure."""
+    step, learned = _latest(database, run_id)
+    return {"step": step, **hierarchy(learned)}
 
 
 @router.get("/dbns", response_model=Dbns)

@@ -1,6 +1,7 @@
 """Serve the dashboard and the REST API (uvicorn on 127.0.0.1:8000), with one run going.
 
-Prints the dashboard's URL and, once its worker is up, the default run's 3D view URL.
+Prints the dashboard's URL and the default run's (the dashboard draws its recorded 3D scene,
+through the same port); with ``QLAP_VIEW=1`` also the worker's own live viser view, once up.
 Ctrl-C stops the server and every run it started (each writes a final checkpoint).
 
 Safe by default (README, "Security and reliability"): only loopback host names are accepted in
@@ -22,7 +23,7 @@ import time
 from app.cli import CommandError, load_settings
 
 VIEW_WAIT = 120.0
-"""Seconds to wait for the default run's worker to report its 3D view's port."""
+"""Seconds to wait for the default run's worker to report its viser view's port (QLAP_VIEW=1)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -155,6 +156,14 @@ def _announce(server, app, args: argparse.Namespace) -> None:
 
     run_id = app.state.manager.start(RunConfig(seed=args.seed, steps=args.steps), name="default")
     print(f"run {run_id} started (seed {args.seed}, {args.steps} steps)", flush=True)
+    separator = "&" if query else "?"
+    print(
+        f"watch run {run_id} (charts, 3D timeline): "
+        f"http://{args.host}:{args.port}/{query}{separator}run={run_id}",
+        flush=True,
+    )
+    if not app.state.settings.view:
+        return
     deadline = time.monotonic() + VIEW_WAIT
     while time.monotonic() < deadline and not server.should_exit:
         database = runlog.connect(app.state.settings.db_path, readonly=True)

@@ -8,7 +8,7 @@ lengths).  The table stands on four legs.  Units are the world's (1 unit = 1 dm)
 
 from __future__ import annotations
 
-from sim.bodies import COLOURS, FLOOR_POSITION, FLOOR_SIZE
+from sim.bodies import COLOURS
 from sim.dimensions import (
     BLOCK_DEPTH,
     BLOCK_HEIGHT,
@@ -24,6 +24,8 @@ from sim.dimensions import (
 
 LEG = 0.4
 TORSO_SIZE = (3.0, 1.6, 5.0)
+DRAWN_FLOOR = ((0.0, 0.5, -0.1), (22.0, 17.0, 0.2))
+"""The floor as drawn (centre, size): the part around the table (the world's is 40 × 40)."""
 TORSO_GAP = 1.2
 """Space between the hand's nearest reach and the torso's front."""
 
@@ -61,7 +63,7 @@ def geometry() -> dict:
         for y in REACH_Y
     )
     fixed = [
-        _box("floor", FLOOR_POSITION, FLOOR_SIZE, _hex(COLOURS["floor"])),
+        _box("floor", DRAWN_FLOOR[0], DRAWN_FLOOR[1], _hex(COLOURS["floor"])),
         _box(
             "table",
             (sum(TABLE_X) / 2, sum(TABLE_Y) / 2, top - TABLE_THICKNESS / 2),

@@ -1,19 +1,23 @@
 """The dashboard in a real browser (Debian's Chromium driven by Playwright; no download).
 
-The page loads, a run is started from its form, a chart gains points, the viser iframe
-connects, and a screenshot is saved under ``out/tests/`` (git-ignored) for a person to look at.
+Two finished runs: the 3D timeline opens at the last step, scrubs, jumps and plays; the action
+view, the DBN table and the glossary; the selection and compare set survive a reload; delete
+asks first; every request goes to the one origin, no websocket at all.  A live run started
+from the form (transfer, parameters, pace) is followed live, re-paced and stopped.  Every wait
+is on a condition, never on time.  Screenshots go to ``out/tests/`` (git-ignored).
 """
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from urllib.parse import urlsplit
 
+import httpx
 import pytest
 
 CHROMIUM = Path("/usr/bin/chromium")
 SCREENSHOT_DIR = Path(__file__).resolve().parents[2] / "out" / "tests"
+LONG = 120_000  # ms: generous, for a loaded machine; every wait ends as soon as its condition holds
 
 pytestmark = [
     pytest.mark.browser,
@@ -21,124 +25,247 @@ pytestmark = [
 ]
 
 
-def _network_host(url: str) -> str | None:
-    """The host a request went to over the network; None for data:, blob: and the like."""
-    parts = urlsplit(url)
-    return parts.hostname if parts.scheme in ("http", "https", "ws", "wss") else None
-
-
 @pytest.fixture
 def server(app_settings, serve_app):
-    import dataclasses
-
-    return serve_app(dataclasses.replace(app_settings, view=True, view_fps=10))
+    return serve_app(app_settings)
 
 
-def test_dashboard_starts_a_run_and_shows_it_live(server, launch_chromium):
+def finished_runs(server: str, wait_for, *steps: int) -> list[int]:
+    ids = []
+    with httpx.Client(base_url=server) as api:
+        for count in steps:
+            answer = api.post(
+                "/api/runs", json={"steps": count, "evaluate_every": None, "name": f"{count}"}
+            )
+            assert answer.status_code == 201, answer.text
+            ids.append(answer.json()["id"])
+        for run_id in ids:
+            wait_for(
+                lambda run_id=run_id: api.get(f"/api/runs/{run_id}").json()["status"] == "finished",
+                timeout=240,
+            )
+    return ids
+
+
+def watch_page(browser, server):
+    """A page, with what it asked for and any error it met."""
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    seen = {"requests": [], "websockets": [], "errors": [], "failed": []}
+    page.on("request", lambda request: seen["requests"].append(request.url))
+    page.on("websocket", lambda socket: seen["websockets"].append(socket.url))
+    page.on("pageerror", lambda error: seen["errors"].append(str(error)))
+    page.on(
+        "response",
+        lambda r: (
+            seen["failed"].append(f"{r.status} {urlsplit(r.url).path}") if r.status >= 400 else None
+        ),
+    )
+    return page, seen
+
+
+def shown_step(page) -> str:
+    return page.evaluate("document.getElementById('scene-view').dataset.step || ''")
+
+
+def scrub(page, step: int) -> None:
+    page.eval_on_selector(
+        "#scene-step", f"(el) => {{ el.value = '{step}'; el.dispatchEvent(new Event('input')); }}"
+    )
+
+
+def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_chromium, wait_for):
     from playwright.sync_api import sync_playwright
 
     SCREENSHOT_DIR.mkdir(parents=True, exist_ok=True)
+    first, second = finished_runs(server, wait_for, 6000, 600)
+    with httpx.Client(base_url=server) as api:
+        at_600 = api.get(f"/api/runs/{first}/scene", params={"start": 600, "count": 1}).json()
+        dbns = api.get(f"/api/runs/{first}/dbns").json()["dbns"]
     with sync_playwright() as playwright:
         browser = launch_chromium(playwright)
         try:
-            page = browser.new_page(viewport={"width": 1400, "height": 1700})
-            errors: list[str] = []
-            page.on("pageerror", lambda error: errors.append(str(error)))
-            hosts: set[str] = set()
-            page.context.on("request", lambda request: hosts.add(_network_host(request.url)))
+            page, seen = watch_page(browser, server)
             page.goto(server + "/")
             assert page.title() == "QLAP — a developing agent, live"
-            page.wait_for_function("typeof Plotly !== 'undefined'")
-            page.wait_for_selector("#hidden-vars input[value='bang']")
-
-            page.fill("input[name=name]", "from the browser")
-            page.fill("input[name=steps]", "10000000")
-            page.fill("input[name=evaluate_every]", "")
-            page.click("#start-button")
-            page.wait_for_selector("#form-message.ok", timeout=10_000)
-            assert page.inner_text("#form-message") == "started run 1"
-            page.wait_for_selector("#runs tbody tr.selected", timeout=10_000)
-
+            # the newest run is shown first, at its last step: never blank
             page.wait_for_function(
-                "document.getElementById('chart-dbns').data?.[0]?.x?.length >= 3", timeout=60_000
+                "document.getElementById('scene-view').dataset.step === '600'", timeout=LONG
             )
+            page.click(f"#runs tbody tr[data-run-id='{first}'] td:nth-child(2)")
+            page.wait_for_function(f"location.search === '?run={first}'", timeout=LONG)
             page.wait_for_function(
-                "document.getElementById('chart-block').data?.[0]?.x?.length >= 3", timeout=30_000
+                "document.getElementById('scene-view').dataset.step === '6000'", timeout=LONG
             )
-            moved = page.evaluate("document.getElementById('chart-block').data[0].y")
-            assert moved == sorted(moved) and moved[0] >= 0  # a count over the world's life
-            page.wait_for_function(
-                "document.getElementById('viser').src.startsWith('http://localhost:')",
-                timeout=60_000,
-            )
-            viser = page.frame_locator("#viser")
-            viser.locator("canvas").first.wait_for(timeout=60_000)
-            viser.get_by_text("Connected").first.wait_for(timeout=60_000)
+            assert page.evaluate("document.getElementById('scene-plot').data.length") == 2
+            # block, hand and the arm's two links: four boxes of eight corners
+            assert page.evaluate("document.getElementById('scene-plot').data[1].x.length") == 32
+            assert page.inner_text("#scene-note") == "recorded steps 0–6,000"
+            page.screenshot(path=str(SCREENSHOT_DIR / "dashboard.png"))
 
-            status = page.inner_text("#selected-status")
-            assert "updated" in status
-            # Once the 3D view has loaded (its page shares the renderer's thread), the page
-            # refreshes at least once a second.
-            page.wait_for_function("Number(document.body.dataset.refreshMs) < 1000", timeout=15_000)
-            refreshes = int(page.evaluate("document.body.dataset.refreshes"))
-            time.sleep(3.0)
-            gained = int(page.evaluate("document.body.dataset.refreshes")) - refreshes
-            assert gained >= 3, f"{gained} refreshes in 3 s"
-            points = page.evaluate("document.getElementById('chart-dbns').data[0].x.length")
-            page.wait_for_function(  # the agent pauses to learn every 2000 steps: allow that
-                f"document.getElementById('chart-dbns').data[0].x.length > {points}", timeout=15_000
-            )
-            page.evaluate("Plotly.relayout('chart-dbns', {'xaxis.range': [0, 1234]})")
-            time.sleep(2.1)  # two polls, each redrawing every chart
-            zoom = page.evaluate("document.getElementById('chart-dbns').layout.xaxis.range")
-            assert zoom == [0, 1234], "a redraw lost the user's zoom"
-            page.evaluate("Plotly.relayout('chart-dbns', {'xaxis.autorange': true})")
-            # the reward chart's hover says whether the skill itself ran (paired evaluation)
-            note = page.evaluate(
-                "evaluationNote({called_episodes: 3, episodes: 100, "
-                "paired_difference: 0.5, paired_stderr: 0.25})"
-            )
-            assert note == (
-                "qa(bang, 1) called in 3 of 100 episodes; own − random by episode 0.50 ± 0.25"
-            )
-            assert page.evaluate("evaluationNote({episodes: 100})") == ""
-            page.screenshot(path=str(SCREENSHOT_DIR / "dashboard.png"), full_page=True)
-
-            page.click("#runs tbody tr.selected button[data-action=stop]")
+            scrub(page, 600)
             page.wait_for_function(
-                "document.querySelector('#runs tbody tr.selected td:nth-child(3)')"
-                ".textContent === 'stopped'",
-                timeout=15_000,
+                "document.getElementById('scene-view').dataset.step === '600'", timeout=LONG
             )
-            # why no model: the pairs of the run's final checkpoint, read back in a table
+            assert page.inner_text("#scene-text .scene-step") == "600"
+            assert page.inner_text("#scene-text .scene-exploring") == "motor babble"
+            hand_x = at_600["hand_x"][0]
+            assert float(page.evaluate("document.getElementById('scene-view').dataset.handX")) == (
+                hand_x
+            )
+            corner = page.evaluate("document.getElementById('scene-plot').data[1].x[8]")
+            assert corner == pytest.approx(hand_x - 0.4)  # the hand cube's first corner
+
+            page.fill("#scene-goto", "5000")
+            page.press("#scene-goto", "Enter")
+            page.wait_for_function(
+                "document.getElementById('scene-view').dataset.step === '5000'", timeout=LONG
+            )
+            page.select_option("#scene-speed", "20")  # real time: 50 s to the run's end
+            page.click("#scene-play")
+            page.wait_for_function(
+                "Number(document.getElementById('scene-view').dataset.step) > 5000", timeout=LONG
+            )
+            page.click("#scene-play")
+            assert page.inner_text("#scene-play") == "▶ play"
+
+            # the action view: the hand's first skill, its plan from a DBN on the motor
+            action = page.locator('#action-tree details[data-action="qa(h_x\', (0, +∞))"]')
+            action.wait_for(timeout=LONG)
+            action.locator("summary").first.click()
+            plan = action.locator("li.plan").first
+            assert "u_x→(0, +∞) ⇒ h_x'→+" in plan.inner_text()
+            assert "subaction qa(u_x, (0, +∞)) (a motor command)" in plan.inner_text()
+            page.wait_for_function(
+                f"document.querySelectorAll('#dbn-table tbody tr').length === {len(dbns)}",
+                timeout=LONG,
+            )
+            page.fill("#dbns-filter", "plan")
+            shown = page.locator("#dbn-table tbody tr").count()
+            assert shown == sum(1 for d in dbns if d["plan"])
+            glossary = page.locator("#landmark-table tbody tr[data-variable=x_rl]").inner_text()
+            assert "the hand's right side minus the block's left side" in glossary
+            page.locator("#structure-panel").screenshot(path=str(SCREENSHOT_DIR / "actions.png"))
+
+            # the selection and the compare set are in the address: a reload keeps them
+            page.click(f"#runs tbody tr[data-run-id='{second}'] input[type=checkbox]")
+            page.wait_for_function(
+                f"location.search === '?run={first}&compare={second}'", timeout=LONG
+            )
+            page.reload()
+            page.wait_for_selector(f"#runs tbody tr.selected[data-run-id='{first}']", timeout=LONG)
+            assert page.is_checked(f"#runs tbody tr[data-run-id='{second}'] input[type=checkbox]")
+            page.wait_for_function(
+                "document.getElementById('chart-dbns').data?.length === 2", timeout=LONG
+            )
+            page.hover("#chart-dbns")
+            assert page.locator("[data-title*='Chart Studio'], [data-title*='Cloud']").count() == 0
+
+            # delete asks first: dismissed, the run stays; accepted, it goes
+            asked: list[str] = []
+
+            def answer(dialog, accept):
+                asked.append(dialog.message)
+                dialog.accept() if accept else dialog.dismiss()
+
+            page.once("dialog", lambda dialog: answer(dialog, False))
+            page.click(f"#runs tbody tr[data-run-id='{second}'] button[data-action=delete]")
+            assert asked == [
+                f"Delete run #{second} 600 (600 steps)? Its log and checkpoints are removed for "
+                "good."
+            ]
+            with httpx.Client(base_url=server) as api:
+                assert api.get(f"/api/runs/{second}").status_code == 200
+            page.once("dialog", lambda dialog: answer(dialog, True))
+            page.click(f"#runs tbody tr[data-run-id='{second}'] button[data-action=delete]")
+            page.wait_for_selector(f"#runs tbody tr[data-run-id='{second}']", state="detached")
+            with httpx.Client(base_url=server) as api:
+                assert api.get(f"/api/runs/{second}").status_code == 404
+            page.wait_for_function(f"location.search === '?run={first}'", timeout=LONG)
+
+            # why no model, and the chain to qa(bang, 1), from the final checkpoint
             page.fill("#pairs-consequent", "h_x'->+")
             page.fill("#pairs-min", "5")
             page.click("#pairs-button")
-            page.wait_for_selector("#pairs-table tbody tr", timeout=30_000)
+            page.wait_for_selector("#pairs-table tbody tr", timeout=LONG)
             rows = page.locator("#pairs-table tbody tr").all_inner_texts()
             assert any(
                 r.startswith("u_x→(0, +∞) ⇒ h_x'→+") and "the DBN exists: DBN#" in r for r in rows
             ), rows
-            assert "pairs in the checkpoint at step" in page.text_content("#pairs-message")
-            page.locator("#pairs-panel").screenshot(path=str(SCREENSHOT_DIR / "pairs.png"))
             page.fill("#pairs-consequent", "bang->2")
             page.click("#pairs-button")
             page.wait_for_function(
                 "document.querySelector('#pairs-message').textContent"
                 ".startsWith('422: the agent at step')",
-                timeout=15_000,
+                timeout=LONG,
             )
-            assert page.locator("#pairs-table tbody tr").count() == 0
-            # the chain to qa(bang, 1), link by link, from the same checkpoint
             page.click("#ladder-button")
-            page.wait_for_selector("#ladder-table tbody tr", timeout=30_000)
+            page.wait_for_selector("#ladder-table tbody tr", timeout=LONG)
             links = page.locator("#ladder-table tbody tr").all_inner_texts()
             assert len(links) == 11, links
             assert links[0].startswith("motor ⇒ hand (u_x ⇒ h_x'→+)"), links
-            assert "x_rl at 0; x_lr at 0; y_tb at 0 and 1.8" in links[2], links
-            assert "first broken link: " in page.text_content("#ladder-message")
-            page.locator("#pairs-panel").screenshot(path=str(SCREENSHOT_DIR / "ladder.png"))
-            assert errors == []
-            assert hosts <= {"127.0.0.1", "localhost", None}, f"the page fetched from {hosts}"
+            assert seen["errors"] == []
+            assert seen["failed"] == [f"422 /api/runs/{first}/pairs"]
+            origin = server + "/"
+            elsewhere = [u for u in seen["requests"] if not u.startswith(origin)]
+            assert elsewhere == [], "requests to another origin"
+            assert seen["websockets"] == []  # the 3D view needs no connection of its own
+        finally:
+            browser.close()
+
+
+def test_a_live_transfer_run_from_the_form_is_followed_repaced_and_stopped(
+    server, launch_chromium, wait_for
+):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = launch_chromium(playwright)
+        try:
+            page, seen = watch_page(browser, server)
+            page.goto(server + "/")
+            page.wait_for_selector("#hidden-vars input[value='bang']", timeout=LONG)
+            page.fill("input[name=name]", "from the browser")
+            page.fill("input[name=steps]", "10000000")
+            page.fill("input[name=evaluate_every]", "")
+            page.check("#hidden-vars input[value='bang']")
+            page.check("#hidden-vars input[value='z_f']")
+            page.fill("input[name=reveal_at]", "5000")
+            page.fill("textarea[name=params]", '{"max_plans": 4}')
+            page.select_option("select[name=pace]", "2000")
+            page.click("#start-button")
+            page.wait_for_function(
+                "document.getElementById('form-message').textContent !== ''", timeout=LONG
+            )
+            assert page.inner_text("#form-message") == "started run 1"
+            with httpx.Client(base_url=server) as api:
+                run = api.get("/api/runs/1").json()
+            assert (run["config"]["hidden"], run["config"]["reveal_at"]) == (["z_f", "bang"], 5000)
+            assert run["config"]["params"]["max_plans"] == 4
+            assert run["pace"] == 2000.0
+            page.wait_for_function("location.search === '?run=1'", timeout=LONG)
+
+            # a going run is followed live: the shown step moves on by itself
+            assert page.is_checked("#scene-follow")
+            page.wait_for_function(
+                "Number(document.getElementById('scene-view').dataset.step) > 0", timeout=LONG
+            )
+            step = int(shown_step(page))
+            page.wait_for_function(
+                f"Number(document.getElementById('scene-view').dataset.step) > {step}",
+                timeout=LONG,
+            )
+            assert page.input_value("#pace-select") == "2000"
+            page.select_option("#pace-select", "")
+            with httpx.Client(base_url=server) as api:
+                wait_for(lambda: api.get("/api/runs/1").json()["pace"] is None, timeout=60)
+            page.click("#runs tbody tr.selected button[data-action=stop]")
+            page.wait_for_function(
+                "document.querySelector('#runs tbody tr.selected td:nth-child(3)')"
+                ".textContent === 'stopped'",
+                timeout=LONG,
+            )
+            assert seen["errors"] == []
+            assert seen["failed"] == []
+            assert all(u.startswith(server + "/") for u in seen["requests"])
         finally:
             browser.close()

@@ -15,7 +15,7 @@ def test_defaults_without_environment():
     assert settings.db_path == Path("data/qlap.db")
     assert settings.data_dir == Path("data")
     assert settings.max_runs == (os.cpu_count() or 1)
-    assert (settings.log_every, settings.view, settings.view_fps) == (500, True, 30.0)
+    assert (settings.log_every, settings.view, settings.view_fps) == (500, False, 30.0)
     assert settings.checkpoint_root == Path("data/checkpoints/qlap")
 
 
@@ -26,14 +26,14 @@ def test_every_variable_is_read():
             "QLAP_DATA": "/tmp/y",
             "QLAP_MAX_RUNS": "3",
             "QLAP_LOG_EVERY": "100",
-            "QLAP_VIEW": "0",
+            "QLAP_VIEW": "1",
             "QLAP_VIEW_FPS": "10",
             "QLAP_STOP_TIMEOUT": "4",
         }
     )
     assert settings.db_path == Path("/tmp/x/runs.db")
     assert settings.data_dir == Path("/tmp/y")
-    assert (settings.max_runs, settings.log_every, settings.view) == (3, 100, False)
+    assert (settings.max_runs, settings.log_every, settings.view) == (3, 100, True)
     assert (settings.view_fps, settings.stop_timeout) == (10.0, 4.0)
 
 

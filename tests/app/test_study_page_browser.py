@@ -43,7 +43,15 @@ def test_a_study_started_from_the_page_shows_its_figures(server, launch_chromium
                 "document.getElementById('study-status').textContent.startsWith('finished')",
                 timeout=120_000,
             )
-            page.wait_for_timeout(2500)  # one more poll draws the final curves
+            # one more poll draws the final curves: wait on them, not on time
+            figures = " && ".join(
+                f"document.querySelectorAll('#{key} .scatterlayer .trace').length >= 2"
+                for key in FIGURES
+            )
+            page.wait_for_function(figures, timeout=120_000)
+            page.wait_for_function(
+                "document.querySelectorAll('#summary table tr').length === 6", timeout=120_000
+            )
             for key in FIGURES:
                 traces = page.eval_on_selector_all(f"#{key} .scatterlayer .trace", "t => t.length")
                 assert traces >= 2, key  # both conditions
