@@ -7,6 +7,7 @@ Targets:
   trace        record that babbling trace
   dashboard    what logging and the 3D view cost a run; latency of the metrics endpoint
   scene        what recording the scene every step costs a run (steps/s, bytes per 150 000 steps)
+  study        a study's agents per minute: 1 and 2 workers, a 2-node Ray cluster
   fingerprint  one line of behaviour (DBNs, plans, motor-command hash) for refactor checks
 Example:  qlap bench loop --steps 150000 --seed 0
 """
@@ -51,6 +52,7 @@ SCRIPTS = {
     "dashboard": "app.bench.dashboard",
     "scene": "app.bench.scene",
     "fingerprint": "app.bench.fingerprint",
+    "study": "app.bench.study",
 }
 """Targets with options of their own: the module whose ``main(argv)`` runs them."""
 
