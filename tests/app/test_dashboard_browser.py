@@ -245,7 +245,7 @@ def test_a_live_transfer_run_from_the_form_is_followed_repaced_and_stopped(
             page.wait_for_function("location.search === '?run=1'", timeout=LONG)
 
             # a going run is followed live: the shown step moves on by itself
-            assert page.is_checked("#scene-follow")
+            page.wait_for_function("document.getElementById('scene-follow').checked", timeout=LONG)
             page.wait_for_function(
                 "Number(document.getElementById('scene-view').dataset.step) > 0", timeout=LONG
             )
