@@ -223,7 +223,7 @@ def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch
         checkpointed_at.append(loop.t)
         log.update_run(spec.run_id, checkpoint=str(path))
 
-    _interruptible_evaluations(loop, watch)
+    interruptible_evaluations(loop, watch)
     try:
         loop.run(
             should_stop=should_stop,
@@ -262,7 +262,7 @@ class StopRequested(Exception):
     parent is gone), so a stop does not wait for the evaluation's episodes to end."""
 
 
-def _interruptible_evaluations(loop: RunLoop, watch: Watch) -> None:
+def interruptible_evaluations(loop: RunLoop, watch: Watch) -> None:
     """Make the evaluation world (built on the first evaluation) look at ``watch`` before each
     of its steps, at most every :data:`WATCH_EVERY` seconds, and raise :class:`StopRequested`.
 

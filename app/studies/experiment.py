@@ -393,7 +393,7 @@ def _resume_and_drive(log, task: AgentTask) -> tuple[str, int]:
     status and step."""
     from app.runs.loop import RunLoop
     from app.runs.record import SceneRecorder
-    from app.runs.worker import Watch
+    from app.runs.worker import StopRequested, Watch, interruptible_evaluations
 
     run_id = task.run_id
     store = CheckpointStore(task.checkpoint_root)
@@ -409,6 +409,9 @@ def _resume_and_drive(log, task: AgentTask) -> tuple[str, int]:
         if scene is not None:
             log.forget_scene(run_id, after=loop.t)
         watch = Watch(_STOP, _PARENT)
+        # a stop cuts an evaluation short: the agent resumes from its checkpoint and evaluates
+        # that step again (the same numbers), so nothing of it is logged now
+        interruptible_evaluations(loop, watch)
 
         def should_stop() -> bool:
             if scene is not None:
@@ -427,13 +430,16 @@ def _resume_and_drive(log, task: AgentTask) -> tuple[str, int]:
 
         if loop.t > 0:
             on_progress(loop.snapshot())
-        loop.run(
-            should_stop=should_stop,
-            on_progress=on_progress,
-            progress_every=math.gcd(task.log_every, task.config.evaluate_every),
-            on_evaluation=lambda step, result: log.log_evaluation(run_id, step, result),
-            on_checkpoint=on_checkpoint,
-        )
+        try:
+            loop.run(
+                should_stop=should_stop,
+                on_progress=on_progress,
+                progress_every=math.gcd(task.log_every, task.config.evaluate_every),
+                on_evaluation=lambda step, result: log.log_evaluation(run_id, step, result),
+                on_checkpoint=on_checkpoint,
+            )
+        except StopRequested:
+            pass
         status = "finished" if loop.t >= config.steps else "interrupted"
         if scene is not None:
             scene.capture(loop.agent.t, loop.world, loop.agent)

@@ -308,3 +308,53 @@ def test_set_changes_the_study_config_and_a_bad_one_is_refused(tiny, capsys):
         == 2
     )
     assert "action_choice must be one of 'random', 'iac', not 'greedy'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_sigterm_ends_a_study_promptly_even_in_a_long_evaluation(tmp_path):
+    """An evaluation of 2 000 episodes takes minutes; a stop cuts it short (finding 11)."""
+    path = tmp_path / "qlap.db"
+    command = [
+        sys.executable,
+        "-m",
+        "app.cli",
+        "experiment",
+        "--agents",
+        "1",
+        "--conditions",
+        "non-transfer",
+        "--steps",
+        "600",
+        "--evaluate-every",
+        "300",
+        "--checkpoint-every",
+        "300",
+        "--episodes",
+        "2000",
+        "--workers",
+        "1",
+        "--no-progress",
+        "--db",
+        str(path),
+        "--name",
+        "long",
+    ]
+    environment = {**os.environ, "QLAP_LOG_EVERY": "100"}
+    process = subprocess.Popen(
+        command, env=environment, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    try:
+        # the row of step 200 is logged: the agent is within 100 steps of its first evaluation
+        assert _wait_for(lambda: _max_step(path, "long") >= 200, timeout=120)
+        time.sleep(0.5)  # into the evaluation (it lasts minutes): the stop must cut it short
+        process.send_signal(signal.SIGTERM)
+        ended = time.monotonic()
+        process.wait(timeout=60)
+        took = time.monotonic() - ended
+    finally:
+        process.kill()
+    record = study.find_study(path, "long")
+    assert record.status == "interrupted"
+    [run] = _runs(path, record.id)
+    assert run["status"] == "interrupted"
+    assert took < 20, f"the study took {took:.1f} s to end after SIGTERM"
