@@ -88,12 +88,22 @@ def app_settings(tmp_path: Path):
 
 @pytest.fixture
 def client(app_settings) -> Iterator:
-    """A FastAPI TestClient of the app; leaving it stops every worker it started."""
+    """A FastAPI TestClient of the app, with ``start_run(**config)`` (the new run, asserting
+    201) and ``run_status(run_id)``; leaving it stops every worker it started."""
     from fastapi.testclient import TestClient
 
     from app.main import create_app
 
-    with TestClient(create_app(app_settings)) as test_client:
+    class AppClient(TestClient):
+        def start_run(self, **config) -> dict:
+            response = self.post("/api/runs", json=config)
+            assert response.status_code == 201, response.text
+            return response.json()
+
+        def run_status(self, run_id: int) -> str:
+            return self.get(f"/api/runs/{run_id}").json()["status"]
+
+    with AppClient(create_app(app_settings)) as test_client:
         yield test_client
 
 

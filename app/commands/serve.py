@@ -59,6 +59,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _check_log(path) -> None:
+    """The log must be writable before the server starts: a clear error, not a traceback."""
+    import sqlite3
+
+    from app import db as runlog
+
+    try:
+        database = runlog.connect(path)
+        try:
+            runlog.ensure_schema(database)
+            with database.atomic():  # a write that changes nothing, to be sure one works
+                database.execute("update runs set id = id where 0")
+        finally:
+            database.close()
+    except (sqlite3.Error, OSError) as error:
+        raise CommandError(f"the log {path} cannot be written: {error}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     import uvicorn
 
@@ -68,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     if args.steps < 1:
         raise CommandError(f"--steps must be at least 1, not {args.steps}")
     _check_port(args.host, args.port)
+    _check_log(settings.db_path)
     args.token = settings.token
     app = create_app(settings)
     config = uvicorn.Config(

@@ -10,24 +10,14 @@ from pathlib import Path
 import pytest
 
 
-def start(client, **config):
-    response = client.post("/api/runs", json=config)
-    assert response.status_code == 201, response.text
-    return response.json()
-
-
-def status_of(client, run_id):
-    return client.get(f"/api/runs/{run_id}").json()["status"]
-
-
 def test_start_list_metrics_grow_stop_delete(client, wait_for):
-    run = start(client, name="first", seed=4, steps=10_000_000, evaluate_every=None)
+    run = client.start_run(name="first", seed=4, steps=10_000_000, evaluate_every=None)
     assert (run["name"], run["status"], run["steps"]) == ("first", "created", 10_000_000)
     assert run["config"]["seed"] == 4
     assert run["config"]["evaluate_every"] is None
     assert [r["id"] for r in client.get("/api/runs").json()] == [run["id"]]
 
-    wait_for(lambda: status_of(client, run["id"]) == "running")
+    wait_for(lambda: client.run_status(run["id"]) == "running")
     early = client.get(f"/api/runs/{run['id']}/pairs", params={"consequent": "bang→1"})
     assert early.status_code == 409
     assert early.json() == {
@@ -63,8 +53,8 @@ def test_start_list_metrics_grow_stop_delete(client, wait_for):
 
 
 def test_finished_run_exports_and_structure(client, wait_for):
-    run = start(client, steps=2400, evaluate_every=None)
-    wait_for(lambda: status_of(client, run["id"]) == "finished")
+    run = client.start_run(steps=2400, evaluate_every=None)
+    wait_for(lambda: client.run_status(run["id"]) == "finished")
     metrics = client.get(f"/api/runs/{run['id']}/metrics").json()
     assert [row["step"] for row in metrics] == list(range(200, 2401, 200))
     assert metrics[-1]["dbns"] >= 1
@@ -216,18 +206,18 @@ def test_bad_query_is_422(client):
 
 
 def test_beyond_the_run_limit_is_429_and_running_run_cannot_be_deleted(client, wait_for):
-    first = start(client, steps=10_000_000, evaluate_every=None)
-    second = start(client, steps=10_000_000, evaluate_every=None)
+    first = client.start_run(steps=10_000_000, evaluate_every=None)
+    second = client.start_run(steps=10_000_000, evaluate_every=None)
     third = client.post("/api/runs", json={"steps": 100})
     assert third.status_code == 429
     assert third.json() == {"detail": "2 run(s) already going, the most allowed (QLAP_MAX_RUNS)"}
     deleted = client.delete(f"/api/runs/{first['id']}")
     assert deleted.status_code == 409
     assert "stop it before deleting it" in deleted.json()["detail"]
-    wait_for(lambda: status_of(client, second["id"]) == "running")
+    wait_for(lambda: client.run_status(second["id"]) == "running")
     halted = client.post(f"/api/runs/{second['id']}/stop").json()
     assert halted["status"] == "stopped", halted["error"]
-    assert start(client, steps=100, evaluate_every=None)["status"] == "created"
+    assert client.start_run(steps=100, evaluate_every=None)["status"] == "created"
 
 
 def test_variables_lists_the_hideable_sensors(client):
@@ -243,8 +233,8 @@ def cpu_seconds(pid):
 
 
 def test_a_stop_during_an_evaluation_is_prompt_and_leaves_a_checkpoint(client, wait_for):
-    run = start(client, steps=10_000_000, evaluate_every=200, evaluation_episodes=150)
-    wait_for(lambda: status_of(client, run["id"]) == "running")
+    run = client.start_run(steps=10_000_000, evaluate_every=200, evaluation_episodes=150)
+    wait_for(lambda: client.run_status(run["id"]) == "running")
     pid = client.get(f"/api/runs/{run['id']}").json()["pid"]
     # 200 steps take well under 0.5 s of CPU, the evaluation's 150 episodes many seconds:
     # half a second of CPU after "running" is well inside the first evaluation (step 200)
@@ -259,8 +249,8 @@ def test_a_stop_during_an_evaluation_is_prompt_and_leaves_a_checkpoint(client, w
 
 
 def test_an_evaluation_of_a_babbling_agent_is_babbling(client, wait_for):
-    run = start(client, steps=200, evaluate_every=200, evaluation_episodes=150)
-    wait_for(lambda: status_of(client, run["id"]) == "finished", timeout=120)
+    run = client.start_run(steps=200, evaluate_every=200, evaluation_episodes=150)
+    wait_for(lambda: client.run_status(run["id"]) == "finished", timeout=120)
     evaluations = client.get(f"/api/runs/{run['id']}/evaluations").json()
     assert [e["step"] for e in evaluations] == [200]
     assert evaluations[0]["episodes"] == 150
@@ -281,7 +271,7 @@ def test_a_run_going_in_another_process_cannot_be_stopped_or_deleted_here(client
         "detail": f"run {run_id} is running in study 3, not in this server; stop it there"
     }
     assert client.delete(f"/api/runs/{run_id}").status_code == 409
-    assert status_of(client, run_id) == "running"
+    assert client.run_status(run_id) == "running"
 
 
 def test_metrics_fields_select_columns_and_unknown_ones_are_422(client, app_settings):

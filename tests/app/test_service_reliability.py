@@ -19,16 +19,6 @@ from app import db as runlog
 READONLY = "attempt to write a readonly database"
 
 
-def start(client, **config):
-    response = client.post("/api/runs", json=config)
-    assert response.status_code == 201, response.text
-    return response.json()
-
-
-def status_of(client, run_id):
-    return client.get(f"/api/runs/{run_id}").json()["status"]
-
-
 def row_of(path, run_id):
     database = runlog.connect(path, readonly=True)
     try:
@@ -95,13 +85,13 @@ def test_a_study_agent_is_deleted_only_with_its_study(client, app_settings):
 
 def test_a_log_that_cannot_be_written_never_leaves_a_run_running(client, app_settings, wait_for):
     manager = client.app.state.manager
-    run = start(client, steps=10_000_000, evaluate_every=None)
-    wait_for(lambda: status_of(client, run["id"]) == "running", timeout=60)
+    run = client.start_run(steps=10_000_000, evaluate_every=None)
+    wait_for(lambda: client.run_status(run["id"]) == "running", timeout=60)
     pid = row_of(app_settings.db_path, run["id"])["pid"]
     manager.log.db.execute("pragma query_only = 1")  # the manager's writes fail from now on
     os.kill(pid, signal.SIGKILL)
 
-    wait_for(lambda: status_of(client, run["id"]) == "failed")
+    wait_for(lambda: client.run_status(run["id"]) == "failed")
     shown = client.get(f"/api/runs/{run['id']}").json()
     assert shown["error"] == "the worker process died (exit code -9)"
     assert row_of(app_settings.db_path, run["id"])["status"] == "running"  # not written yet
@@ -191,7 +181,7 @@ def test_runs_and_studies_share_one_process_budget(client, monkeypatch):
 
     started = []
 
-    def fake_start(settings, study_id, workers):
+    def fake_start(settings, study_id, workers, options=None):
         started.append((study_id, workers))
         return FakeStudy()
 
@@ -233,14 +223,14 @@ def test_runs_and_studies_share_one_process_budget(client, monkeypatch):
     process = client.app.state.manager._studies[study.json()["id"]][0]
     process.end()
     assert client.get("/api/health").json()["processes"] == 0
-    assert start(client, steps=100, evaluate_every=None)["status"] == "created"
+    assert client.start_run(steps=100, evaluate_every=None)["status"] == "created"
 
 
 # --- resume ------------------------------------------------------------------------------------
 
 
 def test_a_stopped_run_resumes_in_the_same_row_from_its_checkpoint(client, wait_for):
-    run = start(client, steps=10_000_000, evaluate_every=None)
+    run = client.start_run(steps=10_000_000, evaluate_every=None)
     wait_for(lambda: len(client.get(f"/api/runs/{run['id']}/metrics").json()) >= 2, timeout=60)
     stopped = client.post(f"/api/runs/{run['id']}/stop").json()
     assert stopped["status"] == "stopped", stopped["error"]
@@ -365,3 +355,12 @@ def test_a_study_started_elsewhere_counts_in_the_budget_by_its_running_agents(cl
         "detail": "2 of the 2 processes allowed (QLAP_MAX_RUNS) are in use "
         "by runs and studies; this needs 1"
     }
+
+
+def test_serve_names_a_log_it_cannot_write_instead_of_a_traceback(capsys):
+    from app.cli import main
+
+    assert main(["serve", "--db", "/proc/no-such-folder/qlap.db", "--no-run"]) == 2
+    error = capsys.readouterr().err
+    assert "qlap serve: error: the log /proc/no-such-folder/qlap.db cannot be written" in error
+    assert "Traceback" not in error
