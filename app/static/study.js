@@ -113,7 +113,8 @@ document.getElementById("study-form").addEventListener("submit", async (event) =
   const body = {};
   for (const [key, value] of form.entries()) {
     if (value === "") continue;
-    body[key] = key === "name" ? value : Number(value);
+    const text = ["name", "backend", "ray_address", "checkpoints"].includes(key);
+    body[key] = text ? value : Number(value);
   }
   const message = document.getElementById("study-message");
   try {

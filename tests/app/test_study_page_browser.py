@@ -38,6 +38,14 @@ def test_a_study_started_from_the_page_shows_its_figures(server, launch_chromium
                 ("episodes", "2"),
             ):
                 page.fill(f"#study-form [name={field}]", value)
+            # a Ray cluster without its address: the API's reason, on the page
+            page.select_option("#study-form [name=backend]", "ray")
+            page.click("#study-form button[type=submit]")
+            page.wait_for_function(
+                "document.getElementById('study-message').textContent.includes('ray_address')",
+                timeout=30_000,
+            )
+            page.select_option("#study-form [name=backend]", "process")
             page.click("#study-form button[type=submit]")
             page.wait_for_function(
                 "document.getElementById('study-status').textContent.startsWith('finished')",
