@@ -126,6 +126,52 @@ function movingTrace(geometry, frame) {
   ], "moving");
 }
 
+// The agent's own distinctions where the world is: each landmark on a hand–block variable as a
+// faint plane where the hand's side would cross it (x_rl = 0: the hand's right side at the
+// block's left side), each on a block–edge variable where the block's side would be.
+const LANDMARK_REACH = 8;
+const HAND_BLOCK_COLOUR = "#2a6fdb";
+const BLOCK_EDGE_COLOUR = "#e67e22";
+
+function landmarksAt(step) {
+  const rows = state.data.get(scene.runId)?.metrics || [];
+  let found = null;
+  for (const row of rows) { if (row.step <= step) found = row; else break; }
+  return found?.landmarks || {};
+}
+
+function landmarkPlanes(geometry, frame, landmarks) {
+  const g = geometry;
+  const top = g.table_height;
+  const half = frame.length / 2;
+  const left = frame.x - half;
+  const right = frame.x + half;
+  const near = frame.y - g.block_depth / 2;
+  const far = frame.y + g.block_depth / 2;
+  const [tableLeft, tableRight] = g.table_x;
+  const tableFar = g.table_y[1];
+  const across = (x, y0, y1, colour) => ({ corners: alignedBox([x, (y0 + y1) / 2, top + 0.6],
+    [0.03, y1 - y0, 1.2]), colour });
+  const along = (y, x0, x1, colour) => ({ corners: alignedBox([(x0 + x1) / 2, y, top + 0.6],
+    [x1 - x0, 0.03, 1.2]), colour });
+  const planes = [];
+  const each = (name, place) => {
+    for (const value of landmarks[name] || []) {
+      if (Math.abs(value) <= LANDMARK_REACH) planes.push(place(value));
+    }
+  };
+  each("x_rl", (v) => across(left + v, near - 1, far + 1, HAND_BLOCK_COLOUR));
+  each("x_lr", (v) => across(right + v, near - 1, far + 1, HAND_BLOCK_COLOUR));
+  each("y_tb", (v) => along(near + v, left - 1, right + 1, HAND_BLOCK_COLOUR));
+  // beside the block, so that they read as "where its side would be"
+  each("e_l", (v) => across(tableLeft + v, near - 0.5, far + 0.5, BLOCK_EDGE_COLOUR));
+  each("e_r", (v) => across(tableRight - v, near - 0.5, far + 0.5, BLOCK_EDGE_COLOUR));
+  each("e_t", (v) => along(tableFar - v, left - 0.5, right + 0.5, BLOCK_EDGE_COLOUR));
+  const trace = mesh(planes, "landmarks");
+  trace.opacity = 0.22;
+  return trace;
+}
+
 function sceneLayout() {
   const hidden = { visible: false, showspikes: false };
   return {
@@ -200,14 +246,19 @@ function showFrame(frame) {
   if (!frame) return;
   const plot = document.getElementById("scene-plot");
   const moving = movingTrace(scene.geometry, frame);
-  if (!plot.data || plot.data.length !== 2) {
-    Plotly.react(plot, [fixedTrace(scene.geometry), moving], sceneLayout(),
+  const shown = document.getElementById("scene-landmarks").checked ? landmarksAt(frame.step) : {};
+  const planes = landmarkPlanes(scene.geometry, frame, shown);
+  if (!plot.data || plot.data.length !== 3) {
+    Plotly.react(plot, [fixedTrace(scene.geometry), moving, planes], sceneLayout(),
       { displaylogo: false, displayModeBar: false, responsive: true });
     requestAnimationFrame(() => Plotly.Plots.resize(plot)); // the panel's final width
   } else {
-    Plotly.restyle(plot, { x: [moving.x], y: [moving.y], z: [moving.z],
-      facecolor: [moving.facecolor] }, [1]);
+    const keys = ["x", "y", "z", "i", "j", "k", "facecolor"];
+    const update = {};
+    for (const key of keys) update[key] = [moving[key], planes[key]];
+    Plotly.restyle(plot, update, [1, 2]);
   }
+  view.dataset.planes = String(planes.x.length / 8);
   const stack = frame.stack.length ? frame.stack.join(" → ") : "(empty: babbling)";
   text.replaceChildren(
     line("step", frame.step.toLocaleString("en-US")),
@@ -322,6 +373,9 @@ function setUpScene() {
   });
   document.getElementById("scene-speed").addEventListener("change", (event) => {
     scene.speed = event.target.value;
+  });
+  document.getElementById("scene-landmarks").addEventListener("change", () => {
+    if (scene.step !== null) { scene.drawn = null; showStep(scene.step); }
   });
   document.getElementById("scene-follow").addEventListener("change", (event) => {
     setFollow(event.target.checked);

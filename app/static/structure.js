@@ -91,7 +91,7 @@ function actionNode(action, byName, path, depth) {
     document.getElementById("chart-calls").scrollIntoView({ block: "center" });
   });
   summary.append(`${action.name} `, badge(action.status),
-    ` ${percent(action.rate)} of ${action.attempts ?? 0} tries · ${action.plans.length} plans · ` +
+    ` ${percent(action.rate)} of ${action.attempts ?? 0} tries · ${action.plans.length} plan${action.plans.length === 1 ? "" : "s"} · ` +
     `created at ${(action.created_at ?? 0).toLocaleString("en-US")} `, chart);
   details.append(summary);
   const fill = () => {

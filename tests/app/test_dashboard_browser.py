@@ -81,6 +81,7 @@ def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_ch
     with httpx.Client(base_url=server) as api:
         at_600 = api.get(f"/api/runs/{first}/scene", params={"start": 600, "count": 1}).json()
         dbns = api.get(f"/api/runs/{first}/dbns").json()["dbns"]
+        landmarks = api.get(f"/api/runs/{first}/landmarks").json()["landmarks"]
     with sync_playwright() as playwright:
         browser = launch_chromium(playwright)
         try:
@@ -96,7 +97,18 @@ def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_ch
             page.wait_for_function(
                 "document.getElementById('scene-view').dataset.step === '6000'", timeout=LONG
             )
-            assert page.evaluate("document.getElementById('scene-plot').data.length") == 2
+            assert page.evaluate("document.getElementById('scene-plot').data.length") == 3
+            # the agent's landmarks on the hand–block and block–edge variables, as planes
+            planes = sum(
+                1
+                for name in ("x_rl", "x_lr", "y_tb", "e_l", "e_r", "e_t")
+                for value in landmarks.get(name, [])
+                if abs(value) <= 8
+            )
+            assert planes > 0
+            assert page.evaluate("document.getElementById('scene-view').dataset.planes") == str(
+                planes
+            )
             # block, hand and the arm's two links: four boxes of eight corners
             assert page.evaluate("document.getElementById('scene-plot').data[1].x.length") == 32
             assert page.inner_text("#scene-note") == "recorded steps 0–6,000"
