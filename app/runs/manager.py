@@ -363,11 +363,14 @@ class RunManager:
 
     def set_pace(self, run_id: int, pace: float | None) -> None:
         """Cap a going run's steps per second (None: unlimited); its worker reads it within a
-        second (:mod:`app.runs.pace`).  :class:`RunNotActive` for a run that is not going."""
+        second (:mod:`app.runs.pace`).  :class:`RunNotActive` for a run that is not going,
+        :class:`RunOfStudy` for a study's agent."""
         with self._lock:
             run = runlog.get_run(self.log.db, run_id)
             if run["status"] not in ACTIVE_STATUSES:
                 raise RunNotActive(run_id, run["status"])
+            if run["study_id"] is not None:  # a study's agents run at full speed
+                raise RunOfStudy(run_id, run["study_id"])
             self._write(lambda: self.log.update_run(run_id, pace=check_pace(pace)))
 
     def _mark_stopping(self, run_id: int) -> None:

@@ -207,3 +207,15 @@ def test_static_files_are_gzipped_and_there_is_a_favicon(client):
     page = client.get("/", headers={"Accept-Encoding": "gzip"})
     assert page.headers["content-encoding"] == "gzip"
     assert '<script src="/static/scene.js"></script>' in page.text
+
+
+def test_a_study_agent_s_pace_is_a_409(client, app_settings):
+    log = RunLog(app_settings.db_path)
+    run_id = log.create_run({"steps": 10}, study_id=7, condition="transfer")
+    log.set_status(run_id, "running")
+    log.close()
+    answer = client.post(f"/api/runs/{run_id}/pace", json={"pace": 20})
+    assert answer.status_code == 409
+    assert answer.json() == {
+        "detail": f"run {run_id} is an agent of study 7; it goes with its study"
+    }
