@@ -281,3 +281,35 @@ def test_a_live_transfer_run_from_the_form_is_followed_repaced_and_stopped(
             assert all(u.startswith(server + "/") for u in seen["requests"])
         finally:
             browser.close()
+
+
+def test_a_too_many_runs_message_goes_once_there_is_room(server, launch_chromium):
+    from playwright.sync_api import sync_playwright
+
+    with httpx.Client(base_url=server) as api:
+        going = [
+            api.post("/api/runs", json={"steps": 10_000_000, "evaluate_every": None}).json()["id"]
+            for _ in range(2)  # the test settings' budget: two processes
+        ]
+    with sync_playwright() as playwright:
+        browser = launch_chromium(playwright)
+        try:
+            page, seen = watch_page(browser, server)
+            page.goto(server + "/")
+            page.wait_for_selector("#hidden-vars input[value='bang']", timeout=LONG)
+            page.click("#start-button")
+            page.wait_for_function(
+                "document.getElementById('form-message').textContent.startsWith('429: ')",
+                timeout=LONG,
+            )
+            with httpx.Client(base_url=server) as api:
+                assert api.post(f"/api/runs/{going[0]}/stop").status_code in (200, 202)
+            page.wait_for_function(
+                "document.getElementById('form-message').textContent === ''", timeout=LONG
+            )
+            with httpx.Client(base_url=server) as api:
+                assert api.post(f"/api/runs/{going[1]}/stop").status_code in (200, 202)
+            assert seen["errors"] == []
+            assert seen["failed"] == ["429 /api/runs"]
+        finally:
+            browser.close()
