@@ -1,10 +1,10 @@
 """Benchmark of the recorded scene (issue 20): what recording every step costs a run.
 
 The same run (seed, steps, no evaluation, no 3D view, logged every ``--log-every`` steps) by
-the worker with and without the scene record, alternating, ``--repeats`` times each, in this
-one process.  Reported: steps per wall second and per CPU second of each (medians), the
-record's cost in percent, and its size in the log: bytes per step and per 150 000 steps (the
-paper's run), from the ``scene_chunks`` rows.
+the worker with and without the scene record, alternating (each first in every other pair),
+``--repeats`` times each, in this one process.  Reported: steps per wall second and per CPU
+second of each (medians), the record's cost in percent, and its size in the log: bytes per
+step and per 150 000 steps (the paper's run), from the ``scene_chunks`` rows.
 
     qlap bench scene                       # the numbers in docs/dashboard.md
     qlap bench scene --steps 5000 --repeats 1    # quick
@@ -83,8 +83,9 @@ def main(argv: list[str] | None = None) -> int:
     config = RunConfig(seed=args.seed, steps=args.steps, evaluate_every=None, checkpoint_every=None)
     results: dict[str, list[dict]] = {"plain": [], "recorded": []}
     with tempfile.TemporaryDirectory() as folder:
-        for _ in range(args.repeats):
-            for kind, record in (("plain", False), ("recorded", True)):
+        for repeat in range(args.repeats):
+            pair = (("plain", False), ("recorded", True))
+            for kind, record in pair if repeat % 2 == 0 else pair[::-1]:  # neither always first
                 results[kind].append(timed_run(config, Path(folder), args.log_every, record))
                 print(json.dumps({kind: results[kind][-1]}), flush=True)
     print(json.dumps(summary(results, args.steps), indent=2))

@@ -60,11 +60,12 @@ class SceneRecorder:
     def __init__(self, run_id: int, chunk_steps: int = CHUNK_STEPS):
         self.run_id = run_id
         self.chunk_steps = chunk_steps
-        self._buffer = np.zeros((chunk_steps, len(FIELDS)), dtype=np.float32)
+        self._rows: list[tuple] = []
         self._start: int | None = None
         self._count = 0
         self._focus: list[list[Any]] = []
         self._last_focus: tuple[str, tuple[str, ...]] | None = None
+        self._focus_key: Any = None
         self._version: int | None = None
         self.last_step: int | None = None
         self.finished_chunks: list[dict[str, Any]] = []
@@ -75,25 +76,21 @@ class SceneRecorder:
             return
         if self._start is None or self._count == self.chunk_steps or step != self.last_step + 1:
             self._new_chunk(step)
-        hand_x, hand_y = world.hand_position()
         position, orientation = world.block_pose()
         version = world.scene_version
         flags = BANG if world.block_on_floor else 0
         if version != self._version:
             flags |= NEW_BLOCK
             self._version = version
-        self._buffer[self._count] = (
-            hand_x,
-            hand_y,
-            *position,
-            *orientation,
-            world.block_length,
-            flags,
-        )
-        focus = (agent.exploration_action, tuple(agent.plan_stack))
-        if focus != self._last_focus or self._count == 0:
-            self._focus.append([step, focus[0], list(focus[1])])
-            self._last_focus = focus
+        hand = world.hand_position()
+        self._rows.append((*hand, *position, *orientation, world.block_length, flags))
+        key = _focus_key(agent)
+        if key is None or key != self._focus_key or self._count == 0:
+            self._focus_key = key
+            focus = (agent.exploration_action, tuple(agent.plan_stack))
+            if focus != self._last_focus or self._count == 0:
+                self._focus.append([step, focus[0], list(focus[1])])
+                self._last_focus = focus
         self._count += 1
         self.last_step = step
 
@@ -102,6 +99,7 @@ class SceneRecorder:
             self.finished_chunks.append(self.row())
         self._start = step
         self._count = 0
+        self._rows = []
         self._focus = []
 
     def row(self) -> dict[str, Any]:
@@ -111,7 +109,7 @@ class SceneRecorder:
             "run_id": self.run_id,
             "start": self._start,
             "count": self._count,
-            "poses": encode_poses(self._buffer[: self._count]),
+            "poses": encode_poses(np.array(self._rows, dtype=np.float32)),
             "focus": encode_focus(self._focus),
         }
 
@@ -121,6 +119,21 @@ class SceneRecorder:
         if self._start is not None and self._count:
             rows.append(self.row())
         return rows
+
+
+def _focus_key(agent: Any) -> Any:
+    """What the exploration action and plan stack are made from, cheap to compare each step
+    (whether it babbles; each call frame's plan, goal and whether it waits); None when the
+    agent does not show it, and they are then taken every step."""
+    stack = getattr(agent, "stack", None)
+    if stack is None or not hasattr(agent, "babble"):
+        return None
+    try:
+        return agent.babble is None, tuple(
+            (frame.plan_id, id(frame.goal), frame.waiting) for frame in stack
+        )
+    except AttributeError:
+        return None
 
 
 # --- reading --------------------------------------------------------------------------------

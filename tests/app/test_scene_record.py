@@ -148,3 +148,53 @@ def test_a_finished_run_is_recorded_from_its_first_to_its_last_step(tmp_path):
     assert scene["flags"][0] in (0, BANG, NEW_BLOCK)
     assert read_scene(database, run_id, start=0, count=1)["flags"] == [NEW_BLOCK]
     database.close()
+
+
+class Frame:
+    def __init__(self, goal, plan_id):
+        self.goal, self.plan_id, self.waiting = goal, plan_id, False
+
+
+class StackAgent:
+    """An agent that shows how its focus is made (``babble``, ``stack``): the recorder takes
+    the exploration action and plan stack only when those change."""
+
+    def __init__(self):
+        self.babble = None
+        self.stack = []
+        self.looks = 0
+
+    @property
+    def exploration_action(self):
+        self.looks += 1
+        return (
+            "babble" if self.babble is not None else (self.stack[0].goal if self.stack else "none")
+        )
+
+    @property
+    def plan_stack(self):
+        return [
+            f"{f.goal} [plan {f.plan_id}{', waiting' if f.waiting else ''}]" for f in self.stack
+        ]
+
+
+def test_the_focus_is_taken_only_when_what_makes_it_changes():
+    recorder = SceneRecorder(run_id=1)
+    world, agent = FakeWorld(), StackAgent()
+    frame = Frame("qa(x_rl, 0)", 7)
+    for step in range(10):
+        world.step = step
+        if step == 2:
+            agent.stack = [frame]
+        if step == 5:
+            frame.waiting = True
+        if step == 7:
+            agent.stack = [Frame("qa(y_tb, 0)", 9)]
+        recorder.capture(step, world, agent)
+    assert agent.looks == 4  # steps 0, 2, 5 and 7
+    assert decode_focus(recorder.row()["focus"]) == [
+        [0, "none", []],
+        [2, "qa(x_rl, 0)", ["qa(x_rl, 0) [plan 7]"]],
+        [5, "qa(x_rl, 0)", ["qa(x_rl, 0) [plan 7, waiting]"]],
+        [7, "qa(y_tb, 0)", ["qa(y_tb, 0) [plan 9]"]],
+    ]
