@@ -9,20 +9,47 @@ const PLOT_CONFIG = { responsive: true, displaylogo: false, showSendToCloud: fal
   showEditInChartStudio: false, modeBarButtonsToRemove: ["sendDataToCloud"] };
 
 // linearOnly: charts whose y may be negative or is not a count (reward, landmark positions)
+// A zoom on one step axis is the zoom of every step chart, and is kept in the address
+// (&zoom=A-B); uirevision changes only with the run, the scale or a new zoom, so redraws with
+// new rows keep whatever the user did.
 function layout(title, extra = {}) {
-  const { linearOnly, yaxis = {}, ...rest } = extra;
+  const { linearOnly, yaxis = {}, xaxis, ...rest } = extra;
   const y = { ...yaxis };
   if (state.logScale && !linearOnly) y.type = "log";
+  const x = xaxis || { title: { text: "step", standoff: 4 },
+    ...(state.zoom ? { range: state.zoom } : {}) };
   return {
     title: { text: title, font: { size: 14 } },
     margin: { l: 55, r: 10, t: 34, b: 60 },
-    xaxis: { title: { text: "step", standoff: 4 } },
     legend: { orientation: "h", y: -0.3 },
     hovermode: "x unified", // hover reads every compared run at one step
-    uirevision: `run-${state.selected}-${state.logScale}`,
+    uirevision: `run-${state.selected}-${state.logScale}-${state.zoomKey}`,
     ...rest,
+    xaxis: x,
     yaxis: y,
   };
+}
+
+function plot(id, traces, chartLayout) {
+  Plotly.react(id, traces, chartLayout, PLOT_CONFIG);
+  const element = document.getElementById(id);
+  if (element.dataset.zoomWatched || id === "chart-landmark-lines") return;
+  element.dataset.zoomWatched = "1";
+  element.on("plotly_relayout", (change) => {
+    if (change["xaxis.autorange"]) setZoom(null);
+    else if (change["xaxis.range[0]"] !== undefined) {
+      setZoom([change["xaxis.range[0]"], change["xaxis.range[1]"]]);
+    } else if (Array.isArray(change["xaxis.range"])) setZoom(change["xaxis.range"]);
+  });
+}
+
+function setZoom(range) {
+  const next = range ? range.map((v) => Math.round(Number(v))) : null;
+  if (JSON.stringify(next) === JSON.stringify(state.zoom)) return;
+  state.zoom = next;
+  state.zoomKey += 1;
+  writeAddress();
+  draw();
 }
 
 function emptyNote(text) {
@@ -85,8 +112,7 @@ function drawOverlay(id, title, value, yTitle, missing = null, bin = false) {
       mode: bin ? "lines+markers" : "lines", line: { color: colourOf(index) } };
   });
   const note = !hasPoints(traces) ? emptyNote(missing || "no data yet") : {};
-  Plotly.react(id, traces, layout(title, { yaxis: { title: { text: yTitle } }, ...note }),
-    PLOT_CONFIG);
+  plot(id, traces, layout(title, { yaxis: { title: { text: yTitle } }, ...note }));
 }
 
 function drawActions(rows) {
@@ -102,8 +128,8 @@ function drawActions(rows) {
       name: `${runName(runId)} closed`, mode: "lines",
       line: { color: colourOf(index + 1), dash: "dot" } });
   });
-  Plotly.react("chart-actions", traces,
-    layout("Actions: open, full, closed", { yaxis: { title: { text: "actions" } } }), PLOT_CONFIG);
+  plot("chart-actions", traces,
+    layout("Actions: open, full, closed", { yaxis: { title: { text: "actions" } } }));
 }
 
 function drawLandmarkCounts(rows) {
@@ -120,8 +146,8 @@ function drawLandmarkCounts(rows) {
       Object.values(row.landmarks || {}).reduce((sum, values) => sum + values.length, 0))),
     name: `${runName(runId)} all`, mode: "lines", line: { color: colourOf(index + 1), dash: "dot" } });
   });
-  Plotly.react("chart-landmarks", traces,
-    layout("Landmarks per variable", { yaxis: { title: { text: "landmarks" } } }), PLOT_CONFIG);
+  plot("chart-landmarks", traces,
+    layout("Landmarks per variable", { yaxis: { title: { text: "landmarks" } } }));
 }
 
 function drawLandmarkLines() {
@@ -138,8 +164,8 @@ function drawLandmarkLines() {
         line: { width: 2, color: colourOf(index) } },
       hovertemplate: `${runName(runId)}: %{y} = %{x:.3f}<extra></extra>` };
   });
-  Plotly.react("chart-landmark-lines", traces, layout("Landmark positions (latest)",
-    { xaxis: { title: { text: "value" } }, hovermode: "closest", linearOnly: true }), PLOT_CONFIG);
+  plot("chart-landmark-lines", traces, layout("Landmark positions (latest)",
+    { xaxis: { title: { text: "value" } }, hovermode: "closest", linearOnly: true }));
 }
 
 function actionNames(rows) {
@@ -171,8 +197,8 @@ function drawCalls(rows) {
         mode: "lines+markers", line: { color: index === 0 ? undefined : colourOf(index), dash } });
     }
   });
-  Plotly.react("chart-calls", traces, layout(action ? `Calls of ${action}` : "Calls (no actions yet)",
-    { yaxis: { title: { text: binTitle() } } }), PLOT_CONFIG);
+  plot("chart-calls", traces, layout(action ? `Calls of ${action}` : "Calls (no actions yet)",
+    { yaxis: { title: { text: binTitle() } } }));
 }
 
 // Sums of value(row) over bins of state.bin steps, each plotted at its bin's last step.
@@ -230,8 +256,8 @@ function drawRewards() {
   const never = run && !run.config?.evaluate_every;
   const note = hasPoints(traces) ? {} : emptyNote(never ? "this run is not evaluated"
     : `first evaluation at step ${(run?.config?.evaluate_every || 0).toLocaleString("en-US")}`);
-  Plotly.react("chart-reward", traces, layout("Evaluation reward (mean ± s.e.)",
-    { yaxis: { title: { text: "reward" } }, linearOnly: true, ...note }), PLOT_CONFIG);
+  plot("chart-reward", traces, layout("Evaluation reward (mean ± s.e.)",
+    { yaxis: { title: { text: "reward" } }, linearOnly: true, ...note }));
 }
 
 function setUpCharts() {

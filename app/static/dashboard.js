@@ -1,7 +1,7 @@
 // The QLAP dashboard: polls the REST API once a second (GET .../metrics?since=STEP) and redraws
 // the charts (charts.js), the run table (runs.js), the learned structure (structure.js) and the
 // 3D timeline (scene.js). The selected run and the compare set live in the page's address
-// (?run=5&compare=3,4), so a reload or a shared link shows the same.
+// (?run=5&compare=3,4&zoom=0-20000), so a reload or a shared link shows the same.
 "use strict";
 
 const POLL_MS = 1000;
@@ -24,6 +24,8 @@ const state = {
   smoothing: 0,
   logScale: false,
   limitMessage: false, // a 429 is shown: cleared once the budget has room again
+  zoom: null, // [first, last] step of every step chart, or null (autorange)
+  zoomKey: 0,
 };
 
 class ApiError extends Error {
@@ -45,7 +47,7 @@ async function api(path, options = {}) {
   return body;
 }
 
-// --- the address: ?run=ID&compare=ID,ID --------------------------------------------------------
+// --- the address: ?run=ID&compare=ID,ID&zoom=FIRST-LAST ------------------------------------------
 
 function readAddress() {
   const query = new URLSearchParams(location.search);
@@ -54,6 +56,8 @@ function readAddress() {
   for (const id of (query.get("compare") || "").split(",")) {
     if (/^\d+$/.test(id)) state.compare.add(Number(id));
   }
+  const zoom = /^(-?\d+)-(-?\d+)$/.exec(query.get("zoom") || "");
+  if (zoom) state.zoom = [Number(zoom[1]), Number(zoom[2])];
 }
 
 function writeAddress() {
@@ -62,6 +66,7 @@ function writeAddress() {
   if (state.selected === null) query.delete("run"); else query.set("run", String(state.selected));
   if (state.compare.size) query.set("compare", [...state.compare].sort((a, b) => a - b).join(","));
   else query.delete("compare");
+  if (state.zoom) query.set("zoom", state.zoom.join("-")); else query.delete("zoom");
   const search = query.toString().replaceAll("%2C", ",");
   const next = search ? `?${search}` : location.pathname;
   if (`${location.search}` !== (search ? `?${search}` : "")) history.replaceState(null, "", next);

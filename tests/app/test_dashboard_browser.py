@@ -266,7 +266,30 @@ def test_a_live_transfer_run_from_the_form_is_followed_repaced_and_stopped(
                 f"Number(document.getElementById('scene-view').dataset.step) > {step}",
                 timeout=LONG,
             )
-            assert page.input_value("#pace-select") == "2000"
+            # a zoom is every step chart's, survives redraws with new rows, and is in the address
+            page.wait_for_function(
+                "document.getElementById('chart-dbns').data?.[0]?.x?.length >= 2", timeout=LONG
+            )
+            points = page.evaluate("document.getElementById('chart-dbns').data[0].x.length")
+            page.evaluate("Plotly.relayout('chart-dbns', {'xaxis.range': [0, 1234]})")
+            page.wait_for_function("location.search === '?run=1&zoom=0-1234'", timeout=LONG)
+            page.wait_for_function(
+                f"document.getElementById('chart-dbns').data[0].x.length > {points}", timeout=LONG
+            )
+            for chart in ("chart-dbns", "chart-speed", "chart-reward"):
+                zoom = page.evaluate(f"document.getElementById('{chart}').layout.xaxis.range")
+                assert zoom == [0, 1234], f"{chart} lost the zoom"
+            page.reload()
+            page.wait_for_function(
+                "document.getElementById('chart-speed').data?.[0]?.x?.length >= 2", timeout=LONG
+            )
+            assert page.evaluate("document.getElementById('chart-speed').layout.xaxis.range") == [
+                0,
+                1234,
+            ]
+            page.wait_for_function(
+                "document.getElementById('pace-select').value === '2000'", timeout=LONG
+            )
             page.select_option("#pace-select", "")
             with httpx.Client(base_url=server) as api:
                 wait_for(lambda: api.get("/api/runs/1").json()["pace"] is None, timeout=60)
