@@ -1,4 +1,4 @@
-"""The FastAPI app: routers, error handlers, the dashboard's files (DESIGN.md, "HTTP API").
+"""The FastAPI app: routers, error handlers, the dashboard's files (docs/design.md).
 
 :func:`create_app` builds the app; its lifespan starts the run manager (which marks runs left
 ``running`` by a dead process ``interrupted``) and, on the way out, stops every worker.  Named

@@ -1,4 +1,4 @@
-"""Settings of the application, read from environment variables (DESIGN.md, "Runs").
+"""Settings of the application, read from environment variables (docs/design.md).
 
 | variable | default | meaning |
 |---|---|---|

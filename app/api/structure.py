@@ -32,7 +32,7 @@ def _latest(database: sqlite_utils.Database, run_id: int) -> tuple[int | None, d
 
 @router.get("/landmarks", response_model=Landmarks)
 def landmarks(run_id: RunId, database: Database) -> Landmarks:
-    """Each variable's landmarks now, and every landmark change so far (QLAP.md §5).
+    """Each variable's landmarks now, and every landmark change so far (§5).
 
     From the last metrics row (logged every interval), which is fresher than the structure.
     """
@@ -46,7 +46,7 @@ def landmarks(run_id: RunId, database: Database) -> Landmarks:
 
 @router.get("/actions", response_model=Actions)
 def actions(run_id: RunId, database: Database) -> Actions:
-    """Each learned action (status, success rate, plans) and every status change (QLAP.md §6)."""
+    """Each learned action (status, success rate, plans) and every status change (§6)."""
     step, learned = _latest(database, run_id)
     changes = runlog.rows_of(database, "action_changes", run_id)
     return Actions(step=step, actions=learned.get("actions") or [], changes=changes)
@@ -62,7 +62,7 @@ def action_hierarchy(run_id: RunId, database: Database) -> dict[str, Any]:
 
 @router.get("/dbns", response_model=Dbns)
 def dbns(run_id: RunId, database: Database) -> Dbns:
-    """The DBNs the agent holds now (QLAP.md §3–4)."""
+    """The DBNs the agent holds now (§3–4)."""
     step, learned = _latest(database, run_id)
     return Dbns(step=step, dbns=learned.get("dbns") or [])
 
@@ -77,7 +77,7 @@ def pairs(
     top: Annotated[int, Query(ge=1, le=500)] = 25,
     min_successes: Annotated[int, Query(ge=0, le=MAX_INT)] = 1,
 ) -> Pairs:
-    """Why a DBN has not formed (QLAP.md §3): the pairs ``E1 ⇒ E2`` of the run's latest
+    """Why a DBN has not formed (§3): the pairs ``E1 ⇒ E2`` of the run's latest
     checkpoint for ``consequent`` (or from ``antecedent``), most probable first, each with its
     counts and the rules that keep it out (``qlap pairs``; 409 before the first checkpoint,
     422 for an event the agent does not know)."""

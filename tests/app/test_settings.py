@@ -58,10 +58,10 @@ def test_bad_values_name_the_variable(name, value, message):
     assert str(error.value) == message
 
 
-def test_every_variable_is_documented_in_the_module_and_the_readme():
+def test_every_variable_is_documented_in_the_module_and_the_design():
     import app.settings as module
 
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    design = (Path(__file__).resolve().parents[2] / "docs" / "design.md").read_text()
     for name in (
         "QLAP_DB",
         "QLAP_DATA",
@@ -72,7 +72,7 @@ def test_every_variable_is_documented_in_the_module_and_the_readme():
         "QLAP_STOP_TIMEOUT",
     ):
         assert f"``{name}``" in module.__doc__
-        assert f"`{name}`" in readme, f"{name} missing from the README"
+        assert f"`{name}`" in design, f"{name} missing from docs/design.md"
 
 
 @pytest.mark.parametrize("command", [["report", "1"], ["experiment", "--agents", "1"]])
