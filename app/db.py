@@ -256,7 +256,13 @@ class RunLog:
             for run_id, step in self._steps.items():
                 self.db.execute("update runs set step = ? where id = ?", [step, run_id])
             for table, rows in self._pending.items():
-                if rows and SCHEMA[table]["pk"] == "id":
+                if rows and table == "scene_chunks":  # blobs, written once: no upsert's reads
+                    self.db.conn.executemany(
+                        "insert or replace into scene_chunks (run_id, start, count, poses, "
+                        "focus) values (:run_id, :start, :count, :poses, :focus)",
+                        rows,
+                    )
+                elif rows and SCHEMA[table]["pk"] == "id":
                     self.db[table].insert_all(rows)
                 elif rows:
                     self.db[table].upsert_all(rows, pk=SCHEMA[table]["pk"])

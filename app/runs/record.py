@@ -1,14 +1,14 @@
 """The recorded scene of a run: every step's poses and what the agent was doing (issue 20).
 
 The worker's :class:`SceneRecorder` takes, after every step, the hand's centre, the block's
-pose and length and two flags (``bang``, a new block), into a float32 buffer of
-:data:`CHUNK_STEPS` rows, and the exploration action and plan stack *when they change*.  Each
-chunk is one ``scene_chunks`` row of the SQLite log (:data:`app.db.SCHEMA`): ``poses`` is the
-zlib-compressed ``(count, FIELDS)`` float32 array, ``focus`` the zlib-compressed JSON list of
-``[step, exploration action, plan stack]`` changes, the first at the chunk's first step, so
-a chunk is read alone.  A chunk still filling is rewritten at every log interval (so a live
-run's record trails it by at most one interval); a resumed run writes new chunks from its
-checkpoint's step, and a reader takes the newest chunk that holds a step.
+pose and length and two flags (``bang``, a new block), and the exploration action and plan
+stack *when they change*, into chunks of at most :data:`CHUNK_STEPS` steps.  Each chunk is one
+``scene_chunks`` row of the SQLite log (``app/schema.py``): ``poses`` is the zlib-compressed
+``(count, FIELDS)`` float32 array, ``focus`` the zlib-compressed JSON list of ``[step,
+exploration action, plan stack]`` changes, the first at the chunk's first step, so a chunk is
+read alone.  A chunk ends at each log interval, when it is written (a live run's record trails
+it by at most one interval, and each step is packed once); a resumed run writes new chunks from
+its checkpoint's step, and a reader takes the newest chunk that holds a step.
 
 :func:`read_scene` turns steps back into the JSON the dashboard's 3D view plays.
 """
@@ -114,10 +114,12 @@ class SceneRecorder:
         }
 
     def take_rows(self) -> list[dict[str, Any]]:
-        """The chunks to write now: those completed since the last call, and the one filling."""
+        """The chunks to write now: those completed since the last call, and the one filling,
+        which ends here (the next step starts a new one), so each step is packed once."""
         rows, self.finished_chunks = self.finished_chunks, []
         if self._start is not None and self._count:
             rows.append(self.row())
+            self._start = None
         return rows
 
 

@@ -75,7 +75,11 @@ def test_chunks_split_at_their_size_and_each_starts_with_its_focus():
     rows = recorder.take_rows()
     assert [(r["start"], r["count"]) for r in rows] == [(0, 3), (3, 3), (6, 2)]
     assert decode_focus(rows[2]["focus"]) == [[6, "qa(x_rl, 0)", ["qa(x_rl, 0) [plan 7]"]]]
-    assert recorder.take_rows()[0]["start"] == 6  # the chunk filling is written again
+    assert recorder.take_rows() == []  # each step is written once
+    world, agent = FakeWorld(), SimpleNamespace(exploration_action="babble", plan_stack=[])
+    world.step = 8
+    recorder.capture(8, world, agent)
+    assert [(r["start"], r["count"]) for r in recorder.take_rows()] == [(8, 1)]
 
 
 def _logged(tmp_path, recorders):
