@@ -16,10 +16,15 @@ async function getJSON(url, options) {
   return body;
 }
 
+// Transfer is drawn wide and pale under non-transfer's thin line and crosses, so two
+// conditions with the same curve still both show.
 function traces(figure) {
   return figure.traces.map((t) => ({
     x: t.steps, y: t.mean, name: `${t.condition}: ${t.label}`, mode: "lines+markers",
-    line: { color: COLOURS[t.condition] || "#555",
+    opacity: t.condition === "transfer" ? 0.55 : 1,
+    marker: t.condition === "transfer" ? { size: 10, symbol: "circle" }
+      : { size: 7, symbol: "x-thin-open", line: { width: 2 } },
+    line: { color: COLOURS[t.condition] || "#555", width: t.condition === "transfer" ? 5 : 2,
             dash: (t.series === "baseline" || t.series === "hand_exploration") ? "dot" : "solid" },
     error_y: { type: "data", array: t.stderr.map((e) => (e === null ? 0 : e)), visible: true },
     customdata: t.agents, hovertemplate: "%{y:.3f} (n=%{customdata})<extra>%{fullData.name}</extra>",
@@ -34,7 +39,8 @@ function draw(figure) {
     yaxis: { title: { text: figure.y_label } }, margin: { t: 50, r: 10, b: 110, l: 55 },
     legend: { orientation: "h", y: -0.3, yanchor: "top" },
   };
-  Plotly.react(figure.key, traces(figure), layout, { displaylogo: false, responsive: true });
+  Plotly.react(figure.key, traces(figure), layout, { displaylogo: false, responsive: true,
+    showSendToCloud: false, showEditInChartStudio: false });
 }
 
 // The summary tables arrive as Markdown: render their pipe tables, keep other lines as text.

@@ -92,6 +92,8 @@ def welch_test(first: str, a: np.ndarray, second: str, b: np.ndarray) -> WelchTe
     a, b = a[~np.isnan(a)], b[~np.isnan(b)]
     if a.size < 2 or b.size < 2:
         return None
+    if np.ptp(a) == 0 and np.ptp(b) == 0:  # no spread: t is not defined (scipy: nan or noise)
+        return WelchTest(first, second, math.nan, math.nan, math.nan)
     result = stats.ttest_ind(a, b, equal_var=False)
     return WelchTest(first, second, float(result.statistic), float(result.pvalue), float(result.df))
 
@@ -192,6 +194,11 @@ def welch_sentence(test: WelchTest | None, on: str = "the area") -> str:
     if test is None:
         return (
             f"Welch's t-test on {on}: not computed (fewer than 2 complete agents in a condition)."
+        )
+    if not (math.isfinite(test.statistic) and math.isfinite(test.p_value)):
+        return (
+            f"Welch's t-test on {on}, {test.first} vs {test.second}: not defined (no spread "
+            "within either condition: every agent of each has the same value)."
         )
     return (
         f"Welch's t-test on {on}, {test.first} vs {test.second}: "

@@ -75,3 +75,13 @@ def test_tables_show_each_condition_and_the_test():
     assert "| transfer | 2 | 2.00 ± 1.00 | 4.00 ± 0.50 | 10000 |" in summary
     assert "| non-transfer | 2 | 0.00 ± 0.00 | -3.00 ± 0.00 | not reached |" in summary
     assert "not computed" in summary
+
+
+def test_welch_on_samples_without_spread_says_so_instead_of_nan():
+    from app.studies.statistics import welch_sentence, welch_test
+
+    test = welch_test("transfer", np.array([0.4, 0.4, 0.4]), "non-transfer", np.array([0.4, 0.4]))
+    assert welch_sentence(test) == (
+        "Welch's t-test on the area, transfer vs non-transfer: not defined (no spread within "
+        "either condition: every agent of each has the same value)."
+    )
