@@ -200,8 +200,11 @@ async function refresh() {
     } else {
       drawSelected();
     }
-    await Promise.all([sceneRefresh(selectedRun()), structureRefresh(selectedRun()),
-      clearStaleLimit()]);
+    // each panel reports its own trouble: one failing must not stop the others
+    await Promise.all([sceneRefresh(selectedRun()).catch(noteError),
+      structureRefresh(selectedRun()).catch((error) => {
+        document.getElementById("structure-note").textContent = error.message;
+      }), clearStaleLimit().catch(() => {})]);
     state.refreshes += 1;
     document.body.dataset.refreshes = String(state.refreshes);
     document.body.dataset.error = "";

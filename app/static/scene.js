@@ -199,11 +199,20 @@ async function loadChunk(start, force = false) {
     .then((data) => {
       if (runId !== scene.runId) return null;
       scene.chunks.set(start, data);
+      forgetFarChunks(start);
       noteRange(data);
       return data;
     }).finally(() => scene.loading.delete(start));
   scene.loading.set(start, promise);
   return promise;
+}
+
+// A long run played end to end would keep every chunk: keep the nearest few.
+const KEEP_CHUNKS = 12;
+function forgetFarChunks(near) {
+  if (scene.chunks.size <= KEEP_CHUNKS) return;
+  const far = [...scene.chunks.keys()].sort((a, b) => Math.abs(b - near) - Math.abs(a - near));
+  for (const start of far.slice(0, scene.chunks.size - KEEP_CHUNKS)) scene.chunks.delete(start);
 }
 
 function noteRange(data) {
@@ -341,6 +350,11 @@ function setFollow(follow) {
 async function sceneRefresh(run) {
   const note = document.getElementById("scene-note");
   if (!run) {
+    if (scene.runId !== null) {
+      Plotly.purge("scene-plot");
+      document.getElementById("scene-text").replaceChildren();
+      delete document.getElementById("scene-view").dataset.step;
+    }
     scene.runId = null;
     note.textContent = "";
     return;
