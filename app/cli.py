@@ -20,6 +20,7 @@ COMMANDS = (
     "probe",
     "pairs",
     "ladder",
+    "practice",
     "serve",
     "experiment",
     "report",
