@@ -83,6 +83,8 @@ def geometry() -> dict:
         "hand_height": HAND_HEIGHT,
         "block_depth": BLOCK_DEPTH,
         "block_height": BLOCK_HEIGHT,
+        "reach_x": list(REACH_X),
+        "reach_y": list(REACH_Y),
         "table_x": list(TABLE_X),
         "table_y": list(TABLE_Y),
         "table_height": TABLE_HEIGHT,

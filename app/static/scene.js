@@ -157,12 +157,24 @@ function landmarkPlanes(geometry, frame, landmarks) {
   const planes = [];
   const each = (name, place) => {
     for (const value of landmarks[name] || []) {
-      if (Math.abs(value) <= LANDMARK_REACH) planes.push(place(value));
+      const plane = Math.abs(value) <= LANDMARK_REACH ? place(value) : null;
+      if (plane) planes.push(plane);
     }
   };
-  each("x_rl", (v) => across(left + v, near - 1, far + 1, HAND_BLOCK_COLOUR));
-  each("x_lr", (v) => across(right + v, near - 1, far + 1, HAND_BLOCK_COLOUR));
-  each("y_tb", (v) => along(near + v, left - 1, right + 1, HAND_BLOCK_COLOUR));
+  // a hand-side plane only where the hand's side can be
+  const side = g.hand_size / 2;
+  const inX = (x) => x >= g.reach_x[0] - side && x <= g.reach_x[1] + side;
+  const inY = (y) => y >= g.reach_y[0] - side && y <= g.reach_y[1] + side;
+  const handPlane = (name, place, inside) => each(name, (v) => {
+    const plane = place(v);
+    return inside(plane.at) ? plane : null;
+  });
+  handPlane("x_rl", (v) => ({ ...across(left + v, near - 1, far + 1, HAND_BLOCK_COLOUR),
+    at: left + v }), inX);
+  handPlane("x_lr", (v) => ({ ...across(right + v, near - 1, far + 1, HAND_BLOCK_COLOUR),
+    at: right + v }), inX);
+  handPlane("y_tb", (v) => ({ ...along(near + v, left - 1, right + 1, HAND_BLOCK_COLOUR),
+    at: near + v }), inY);
   // beside the block, so that they read as "where its side would be"
   each("e_l", (v) => across(tableLeft + v, near - 0.5, far + 0.5, BLOCK_EDGE_COLOUR));
   each("e_r", (v) => across(tableRight - v, near - 0.5, far + 0.5, BLOCK_EDGE_COLOUR));

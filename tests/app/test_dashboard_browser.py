@@ -73,6 +73,25 @@ def scrub(page, step: int) -> None:
     )
 
 
+def _expected_planes(landmarks: dict, scene: dict) -> int:
+    """The landmark planes the 3D view draws at the scene's step: hand-side planes where the
+    hand's side can be (its reach ± half its size), block-side ones within 8 of the edge."""
+    half = scene["length"][0] / 2
+    left, right, near = scene["x"][0] - half, scene["x"][0] + half, scene["y"][0] - 0.5
+    reach = {"x_rl": (-6.4, 6.4, left), "x_lr": (-6.4, 6.4, right), "y_tb": (-1.9, 5.9, near)}
+    count = 0
+    for name, values in landmarks.items():
+        for value in values:
+            if abs(value) > 8:
+                continue
+            if name in reach:
+                low, high, base = reach[name]
+                count += low <= base + value <= high
+            elif name in ("e_l", "e_r", "e_t"):
+                count += 1
+    return count
+
+
 def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_chromium, wait_for):
     from playwright.sync_api import sync_playwright
 
@@ -82,6 +101,7 @@ def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_ch
         at_600 = api.get(f"/api/runs/{first}/scene", params={"start": 600, "count": 1}).json()
         dbns = api.get(f"/api/runs/{first}/dbns").json()["dbns"]
         landmarks = api.get(f"/api/runs/{first}/landmarks").json()["landmarks"]
+        at_end = api.get(f"/api/runs/{first}/scene", params={"start": 6000, "count": 1}).json()
     with sync_playwright() as playwright:
         browser = launch_chromium(playwright)
         try:
@@ -99,12 +119,7 @@ def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_ch
             )
             assert page.evaluate("document.getElementById('scene-plot').data.length") == 3
             # the agent's landmarks on the hand–block and block–edge variables, as planes
-            planes = sum(
-                1
-                for name in ("x_rl", "x_lr", "y_tb", "e_l", "e_r", "e_t")
-                for value in landmarks.get(name, [])
-                if abs(value) <= 8
-            )
+            planes = _expected_planes(landmarks, at_end)
             assert planes > 0
             assert page.evaluate("document.getElementById('scene-view').dataset.planes") == str(
                 planes
