@@ -139,6 +139,20 @@ def test_tiny_study_lands_in_the_log(tiny):
     assert steps == {"non-transfer": [1000, 2000, 3000], "transfer": [4000, 5000, 6000]}
 
 
+def test_every_agent_of_a_study_records_its_scene(tiny):
+    from app.runs.record import read_scene, scene_range
+
+    record = study.find_study(tiny, "tiny")
+    log = db.connect(tiny, readonly=True)
+    spans = sorted(
+        (r["condition"], scene_range(log, r["id"])) for r in db.list_runs(log, record.id)
+    )
+    last = read_scene(log, db.list_runs(log, record.id)[0]["id"], start=0, count=1)
+    log.close()
+    assert spans == [("non-transfer", (0, 3000))] * 2 + [("transfer", (0, 6000))] * 2
+    assert last["flags"] == [2]  # the first block is new
+
+
 def test_report_files_agree_with_the_log(tiny, tmp_path, capsys):
     out = tmp_path / "report"
     assert main(["report", "tiny", "--db", str(tiny), "--out", str(out), "--no-png"]) == 0
