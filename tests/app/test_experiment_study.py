@@ -147,10 +147,10 @@ def test_every_agent_of_a_study_records_its_scene(tiny):
     spans = sorted(
         (r["condition"], scene_range(log, r["id"])) for r in db.list_runs(log, record.id)
     )
-    last = read_scene(log, db.list_runs(log, record.id)[0]["id"], start=0, count=1)
+    first = read_scene(log, db.list_runs(log, record.id)[0]["id"], start=0, count=1)
     log.close()
     assert spans == [("non-transfer", (0, 3000))] * 2 + [("transfer", (0, 6000))] * 2
-    assert last["flags"] == [2]  # the first block is new
+    assert first["flags"] == [2]  # the first block is new
 
 
 def test_report_files_agree_with_the_log(tiny, tmp_path, capsys):
