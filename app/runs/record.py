@@ -6,8 +6,9 @@ stack *when they change*, into chunks of at most :data:`CHUNK_STEPS` steps.  Eac
 ``scene_chunks`` row of the SQLite log (``app/schema.py``): ``poses`` is the zlib-compressed
 ``(count, FIELDS)`` float32 array, ``focus`` the zlib-compressed JSON list of ``[step,
 exploration action, plan stack]`` changes, the first at the chunk's first step, so a chunk is
-read alone.  A chunk ends at each log interval, when it is written (a live run's record trails
-it by at most one interval, and each step is packed once); a resumed run writes new chunks from
+read alone.  A chunk ends at each log interval, when it is written, and, in a run capped to a
+pace, each second (a live run's record trails it by at most an interval or a second; each
+step is packed once); a resumed run writes new chunks from
 its checkpoint's step, and a reader takes the newest chunk that holds a step.
 
 :func:`read_scene` turns steps back into the JSON the dashboard's 3D view plays.
@@ -16,6 +17,7 @@ its checkpoint's step, and a reader takes the newest chunk that holds a step.
 from __future__ import annotations
 
 import json
+import time
 import zlib
 from collections.abc import Sequence
 from typing import Any
@@ -32,6 +34,9 @@ BANG = 1
 """Flag: the block touches the floor at this step."""
 NEW_BLOCK = 2
 """Flag: a new block was placed at this step (a replacement or a reset)."""
+WRITE_EVERY = 1.0
+"""Seconds of wall time after which :meth:`SceneRecorder.due` says to write (a paced run logs
+an interval only every 25 s at real time; its record should trail by a second)."""
 MAX_READ = 5000
 """Most steps one :func:`read_scene` answers."""
 LEVEL = 6
@@ -68,6 +73,7 @@ class SceneRecorder:
         self._focus_key: Any = None
         self._version: int | None = None
         self.last_step: int | None = None
+        self._written = time.monotonic()
         self.finished_chunks: list[dict[str, Any]] = []
 
     def capture(self, step: int, world: Any, agent: Any) -> None:
@@ -113,9 +119,14 @@ class SceneRecorder:
             "focus": encode_focus(self._focus),
         }
 
+    def due(self, now: float | None = None) -> bool:
+        """Whether :data:`WRITE_EVERY` seconds have passed since the last :meth:`take_rows`."""
+        return (time.monotonic() if now is None else now) >= self._written + WRITE_EVERY
+
     def take_rows(self) -> list[dict[str, Any]]:
         """The chunks to write now: those completed since the last call, and the one filling,
         which ends here (the next step starts a new one), so each step is packed once."""
+        self._written = time.monotonic()
         rows, self.finished_chunks = self.finished_chunks, []
         if self._start is not None and self._count:
             rows.append(self.row())

@@ -116,6 +116,11 @@ class Recorder:
         if self.scene is not None:
             self.log.log_scene(self.scene.take_rows())
 
+    def write_scene(self) -> None:
+        """Write the scene recorded since the last write now (between log intervals)."""
+        self._scene_rows()
+        self.log.flush()
+
     def _structure(self, loop: RunLoop, step: int) -> None:
         started = time.monotonic()
         structure = loop.agent.structure()
@@ -211,6 +216,8 @@ def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch
     def should_stop() -> bool:  # called before every step: the state after the last one
         if scene is not None:
             scene.capture(agent.t, world, agent)
+            if pacer.pace is not None and scene.due():  # a slow run: its record each second
+                recorder.write_scene()
         if view is not None and view.due():
             view.update(loop.world, loop.reading, _focus(loop))
         pacer.wait()

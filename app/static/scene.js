@@ -332,11 +332,15 @@ function rate() {
   return near?.steps_per_second || rows.at(-1)?.steps_per_second || 100 * REAL_TIME;
 }
 
+// Playing moves at the chosen speed; following live moves on by itself, at least at the chosen
+// speed and faster when far behind the newest recorded step (it catches up in about 2 s).
 function tick(now) {
-  if (scene.playing && scene.last !== null && now - scene.lastFrame >= FRAME_MS) {
+  const moving = scene.playing || scene.follow;
+  if (moving && scene.last !== null && now - scene.lastFrame >= FRAME_MS) {
     const elapsed = scene.lastFrame ? Math.min(0.25, (now - scene.lastFrame) / 1000) : 0;
     scene.lastFrame = now;
-    scene.position = Math.min(scene.last, scene.position + rate() * elapsed);
+    const speed = scene.follow ? Math.max(rate(), (scene.last - scene.position) / 2) : rate();
+    scene.position = Math.min(scene.last, scene.position + speed * elapsed);
     if (Math.floor(scene.position) !== scene.drawn) showStep(Math.floor(scene.position));
     if (scene.position >= scene.last && !scene.follow) setPlaying(false);
   }
@@ -354,8 +358,12 @@ function setPlaying(playing) {
 
 function setFollow(follow) {
   scene.follow = follow;
+  scene.lastFrame = 0;
   document.getElementById("scene-follow").checked = follow;
-  if (follow && scene.last !== null) showStep(scene.last);
+  if (follow && scene.last !== null) {
+    scene.position = scene.last;
+    showStep(scene.last);
+  }
 }
 
 // Called by the dashboard's poll with the selected run (or null).
@@ -379,12 +387,18 @@ async function sceneRefresh(run) {
     setPlaying(false);
     setFollow(ACTIVE.has(run.status));
     noteRange(await api(`/api/runs/${run.id}/scene?count=1`));
-    if (scene.last !== null) await showStep(scene.last); // a finished run opens at its end
+    if (scene.last !== null) { // a finished run opens at its end
+      await showStep(scene.last);
+      scene.position = scene.last;
+    }
   } else if (ACTIVE.has(run.status) || scene.last === null) {
+    const before = scene.last;
     noteRange(await api(`/api/runs/${run.id}/scene?count=1`));
-    if (scene.follow && scene.last !== null) await showStep(scene.last);
+    if (scene.follow && before === null && scene.last !== null) setFollow(true);
   }
-  note.textContent = scene.last === null ? "nothing recorded yet"
+  const never = ACTIVE.has(run.status) ? "nothing recorded yet"
+    : "no recorded scene (this run was logged before runs recorded one)";
+  note.textContent = scene.last === null ? never
     : `recorded steps ${scene.first.toLocaleString("en-US")}–${scene.last.toLocaleString("en-US")}`;
 }
 
