@@ -9,6 +9,7 @@ is on a condition, never on time.  Screenshots go to ``out/tests/`` (git-ignored
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -73,6 +74,15 @@ def scrub(page, step: int) -> None:
     )
 
 
+def _smoothed(values: list[float], weight: float) -> list[float]:
+    """TensorBoard's smoothing: an exponential moving average, debiased at the start."""
+    out, last = [], 0.0
+    for count, value in enumerate(values, start=1):
+        last = last * weight + (1 - weight) * value
+        out.append(last / (1 - weight**count))
+    return out
+
+
 def _expected_planes(landmarks: dict, scene: dict) -> int:
     """The landmark planes the 3D view draws at the scene's step: hand-side planes where the
     hand's side can be (its reach ± half its size), block-side ones within 8 of the edge."""
@@ -101,6 +111,7 @@ def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_ch
         at_600 = api.get(f"/api/runs/{first}/scene", params={"start": 600, "count": 1}).json()
         dbns = api.get(f"/api/runs/{first}/dbns").json()["dbns"]
         landmarks = api.get(f"/api/runs/{first}/landmarks").json()["landmarks"]
+        metrics = api.get(f"/api/runs/{first}/metrics", params={"fields": "step,dbns"}).json()
         at_end = api.get(f"/api/runs/{first}/scene", params={"start": 6000, "count": 1}).json()
     with sync_playwright() as playwright:
         browser = launch_chromium(playwright)
@@ -184,6 +195,28 @@ def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_ch
             page.wait_for_function(
                 "document.getElementById('chart-dbns').data?.length === 2", timeout=LONG
             )
+            # smoothing (TensorBoard's debiased moving average) and log scale, on every chart
+            raw = [row["dbns"] for row in metrics]
+            page.eval_on_selector(
+                "#smoothing", "(el) => { el.value = '0.5'; el.dispatchEvent(new Event('input')); }"
+            )
+            page.wait_for_function(
+                f"JSON.stringify(document.getElementById('chart-dbns').data[0].y) !== "
+                f"'{json.dumps(raw, separators=(',', ':'))}'",
+                timeout=LONG,
+            )
+            smoothed = page.evaluate("document.getElementById('chart-dbns').data[0].y")
+            assert smoothed[0] == raw[0] and smoothed[-1] == pytest.approx(_smoothed(raw, 0.5)[-1])
+            page.check("#log-scale")
+            for chart in ("chart-dbns", "chart-speed", "chart-actions"):
+                page.wait_for_function(
+                    f"document.getElementById('{chart}').layout.yaxis.type === 'log'",
+                    timeout=LONG,
+                )
+            assert page.evaluate("document.getElementById('chart-reward').layout.yaxis.type") != (
+                "log"
+            )  # rewards go below zero
+            page.uncheck("#log-scale")
             page.hover("#chart-dbns")
             assert page.locator("[data-title*='Chart Studio'], [data-title*='Cloud']").count() == 0
 
