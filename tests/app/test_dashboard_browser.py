@@ -220,6 +220,17 @@ def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_ch
             page.hover("#chart-dbns")
             assert page.locator("[data-title*='Chart Studio'], [data-title*='Cloud']").count() == 0
 
+            # the run table sorts by a heading and filters on any column
+            rows = "[...document.querySelectorAll('#runs tbody tr.run')].map(r => r.dataset.runId)"
+            assert page.evaluate(rows) == [str(second), str(first)]  # newest first
+            page.click("#runs th[data-sort=step]")
+            assert page.evaluate(rows) == [str(second), str(first)]  # 600 steps, then 6000
+            page.click("#runs th[data-sort=step]")
+            assert page.evaluate(rows) == [str(first), str(second)]
+            page.fill("#runs-filter", "6000")
+            assert page.evaluate(rows) == [str(first)]
+            page.fill("#runs-filter", "")
+
             # delete asks first: dismissed, the run stays; accepted, it goes
             asked: list[str] = []
 
