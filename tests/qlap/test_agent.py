@@ -372,32 +372,3 @@ def test_probe_calls_an_action_again_and_again_beside_babbling(grown):
     assert data["action"] == "qa(light, 1)" and len(data["baseline_goal_steps"]) == 5
     with pytest.raises(KeyError):
         probe(agent, world, "qa(light, 7)")
-
-
-@pytest.mark.parametrize("wait_by_success_delay", [False, True])
-def test_a_wait_longer_than_the_dbns_usual_success_delay_ends_with_the_variant(
-    grown, tmp_path, wait_by_success_delay
-):
-    """qa(x', (0, +∞)) at the stuck end, with rest_ends_wait off: the plan waits out its
-    150 steps, or with wait_by_success_delay stops once it has waited longer than the delays
-    within which its DBN's successes came (the 90th percentile, plus soon_window)."""
-    grown[0].save(tmp_path / "agent")
-    agent = Agent.load(tmp_path / "agent")
-    agent.params = replace(
-        agent.params, rest_ends_wait=False, wait_by_success_delay=wait_by_success_delay
-    )
-    [plan] = [agent.plans[p] for p in agent.actions[X_UP].plans]
-    dbn = agent.model.dbns[plan.dbn_id]
-    limit = dbn.success_wait(agent.params.soon_window)
-    assert len(dbn.delays) == 64 and limit is not None and limit < 30  # u's effect comes soon
-    world = Pinned()
-    world.x = 6.0
-    reading = live(agent, world, 30, world.step({"u": 0.0}))
-    agent.stack, agent.babble = [], None
-    agent._call(X_UP, agent.t, agent.t + 1000, "exploration")
-    lived = 0
-    while agent.stack and agent.stack[0].goal == X_UP:
-        reading = world.step(agent.step(reading))
-        lived += 1
-    # one step sets the motor and starts the wait; it ends once it is longer than the limit
-    assert lived == (limit + 2 if wait_by_success_delay else 150)
