@@ -284,6 +284,7 @@ def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_ch
             browser.close()
 
 
+@pytest.mark.slow
 def test_a_live_transfer_run_from_the_form_is_followed_repaced_and_stopped(
     server, launch_chromium, wait_for
 ):
@@ -365,6 +366,7 @@ def test_a_live_transfer_run_from_the_form_is_followed_repaced_and_stopped(
             browser.close()
 
 
+@pytest.mark.slow
 def test_a_too_many_runs_message_goes_once_there_is_room(server, launch_chromium):
     from playwright.sync_api import sync_playwright
 
