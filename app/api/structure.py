@@ -83,8 +83,8 @@ def pairs(
     422 for an event the agent does not know)."""
     from app.diagnostics.pairs import report
 
-    runlog.get_run(database, run_id)
-    path, agent = _latest_agent(settings.checkpoint_root / f"run-{run_id}", run_id)
+    row = runlog.get_run(database, run_id)
+    path, agent = _latest_agent(_checkpoint_folder(row, settings), run_id)
     return Pairs(checkpoint=str(path), **report(agent, consequent, antecedent, top, min_successes))
 
 
@@ -95,13 +95,24 @@ def ladder(run_id: RunId, database: Database, settings: AppSettings) -> Ladder:
     plan and the action on its effect; from the run's latest checkpoint (409 before one)."""
     from app.diagnostics.ladder import ladder as chain
 
-    runlog.get_run(database, run_id)
-    path, agent = _latest_agent(settings.checkpoint_root / f"run-{run_id}", run_id)
+    row = runlog.get_run(database, run_id)
+    path, agent = _latest_agent(_checkpoint_folder(row, settings), run_id)
     return Ladder(checkpoint=str(path), **chain(agent))
 
 
 _loaded: dict[str, Any] = {}
 _loading = threading.Lock()
+
+
+def _checkpoint_folder(row: dict, settings: Settings) -> Path:
+    """Where run ``row``'s checkpoints are: the settings' folder for it, or — a study's run
+    in a checkpoint store of its own folder — the folder its row names."""
+    default = settings.checkpoint_root / f"run-{row['id']}"
+    named = (row.get("checkpoint") or "").split("#", 1)[0]
+    if default.is_dir() or not named or "://" in named:
+        return default
+    folder = Path(named)
+    return folder if folder.is_dir() else folder.parent
 
 
 def _latest_agent(folder: Path, run_id: int):

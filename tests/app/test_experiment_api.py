@@ -121,3 +121,7 @@ def test_a_study_keeps_the_checkpoint_store_it_was_started_with(client, wait_for
     assert (shown["status"], shown["checkpoints"]) == ("finished", str(store))
     runs = client.get("/api/runs", params={"study_id": study_id}).json()
     assert sorted(p.name for p in store.iterdir()) == sorted(f"run-{r['id']}" for r in runs)
+    # the run's diagnostics find its checkpoints in the study's own store
+    ladder = client.get(f"/api/runs/{runs[0]['id']}/ladder")
+    assert ladder.status_code == 200, ladder.text
+    assert ladder.json()["checkpoint"].startswith(str(store))
