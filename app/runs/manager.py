@@ -1,11 +1,10 @@
 """The run manager: owns the worker processes of one app (docs/design.md).
 
 It creates the run row, spawns the worker, stops it (stop event, then terminate after
-``stop_timeout``), reaps workers that die (``failed`` with their exit code when they could not
-log it themselves), enforces one process budget (``QLAP_MAX_RUNS``) over its runs and the
-studies it starts, resumes runs from their checkpoints and, on start, marks runs left
-``running`` by a dead process ``interrupted``.  :meth:`RunManager.shutdown` stops every worker
-and leaves no orphans.  Routers call it; they never touch processes.
+``stop_timeout``), reaps dead workers (``failed`` with their exit code when they could not log
+it), enforces one process budget (``QLAP_MAX_RUNS``) over its runs and the studies it starts,
+resumes runs from their checkpoints and, on start, marks runs left ``running`` by a dead
+process ``interrupted``.  :meth:`RunManager.shutdown` stops every worker, leaving no orphans.
 
 A write to the log that fails (a full disk, a read-only database) never kills the manager: the
 run whose worker died is kept as *unsettled* and written ``failed`` with its reason on the next
