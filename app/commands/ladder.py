@@ -47,6 +47,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="also run qa(bang, 1) for this many episodes against babbling (0)",
     )
     parser.add_argument("--workers", type=int, default=2, help="fresh agents run at once (2)")
+    parser.add_argument(
+        "--save",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="keep each fresh agent as DIR/seed<S>/step-<T> (ladder it again later)",
+    )
     parser.add_argument("--json", action="store_true", help="print JSON")
 
 
@@ -67,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
                 f"--seeds takes comma-separated integers, not {args.seeds!r}"
             ) from None
         params = parse_overrides(args.overrides)
-        jobs = [(seed, args.steps, params, args.probe) for seed in seeds]
+        save = None if args.save is None else str(args.save)
+        jobs = [(seed, args.steps, params, args.probe, save) for seed in seeds]
         if args.workers == 1 or len(jobs) == 1:
             results = [_fresh(*job) for job in jobs]
         else:
@@ -83,7 +91,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(
             json.dumps(
-                {"agents": results, "summary": summary(results)}, indent=2, ensure_ascii=False
+                {"agents": results, "summary": summary(results), "pushes": push_rows(results)},
+                indent=2,
+                ensure_ascii=False,
             )
         )
         return 0
@@ -91,11 +101,13 @@ def run(args: argparse.Namespace) -> int:
         print_ladder(result)
     if len(results) > 1:
         print_summary(summary(results))
+        print_pushes(results)
     return 0
 
 
-def _fresh(seed: int, steps: int, params, probe: int) -> dict:
-    """Run a fresh agent (the world and agent of ``qlap run --seed``) and ladder it."""
+def _fresh(seed: int, steps: int, params, probe: int, save: str | None = None) -> dict:
+    """Run a fresh agent (the world and agent of ``qlap run --seed``) and ladder it; with
+    ``save``, keep it as ``save/seed<S>/step-<T>``."""
     from app.runs.loop import RunConfig, RunLoop
 
     loop = RunLoop(
@@ -103,6 +115,8 @@ def _fresh(seed: int, steps: int, params, probe: int) -> dict:
     )
     for _ in range(steps):
         loop.step()
+    if save is not None:
+        loop.agent.save(Path(save) / f"seed{seed}" / f"step-{loop.agent.t}")
     return {"source": f"seed {seed}, {steps} steps", **_of(loop.agent, probe, seed)}
 
 
@@ -130,6 +144,15 @@ def summary(results: list[dict]) -> list[dict]:
                 "agents": len(results),
             }
         )
+    pushes = [i for i, link in enumerate(results[0]["links"]) if "block moves" in link["name"]]
+    pushes = [i for i in pushes if "contact" in results[0]["links"][i]["name"]]
+    rows.append(
+        {
+            "name": "the push in at least two directions",
+            "holds": sum(sum(r["links"][i]["holds"] for i in pushes) >= 2 for r in results),
+            "agents": len(results),
+        }
+    )
     rows.append(
         {
             "name": "qa(bang, 1) exists",
@@ -145,14 +168,28 @@ def _world_text(world: dict | None) -> str:
         return "world: -"
     if "true_levels" in world:
         levels = world["true_levels"].items()
-        return "world: true levels " + ", ".join(
+        text = "world: true levels " + ", ".join(
             f"{k} {', '.join(str(v) for v in values)}" for k, values in levels
         )
+        for mark, row in world.get("crossings", {}).items():
+            text += (
+                f"\n           {mark}: {row['crossings']} lined-up crossings toward contact, "
+                f"the block started later in {row['followed_later']}, in the same step in "
+                f"{row['same_step']}, not at all in {row['not_followed']}"
+            )
+        return text
     p = "-" if world["probability"] is None else f"{world['probability']:.2f}"
-    return (
+    text = (
         f"world: {world['followed']} of {world['causes']} ({p}): {world['cause']} ⇒ "
         f"{world['effect']}"
     )
+    if "approaches_own" in world:
+        text += (
+            f"\n           lined-up approaches: {world['approaches_babbled']} on babbled steps "
+            f"({world['approaches_babbled_per_40k']} per 40 000), {world['approaches_own']} on "
+            f"its own ({world['approaches_own_per_40k']} per 40 000)"
+        )
+    return text
 
 
 def _agent_text(link: dict) -> str:
@@ -188,10 +225,17 @@ def _agent_text(link: dict) -> str:
         if plan is None
         else (f"a plan, {plan['successes']} of {plan['attempts']} succeeded")
     )
-    return (
+    text = (
         f"agent: {found['text']} brel {found['brel']:.2f} over {found['trials']} trials, "
         f"made at {found['created_at']}, {plan_text}"
     )
+    lined = found.get("lined_up")
+    if lined:
+        text += (
+            f"; of its last {lined['buffered']} trials {lined['lined_up']} lined up, "
+            f"{lined['lined_up_successes']} of them succeeded"
+        )
+    return text
 
 
 def print_ladder(result: dict) -> None:
@@ -244,3 +288,45 @@ def print_summary(rows: list[dict]) -> None:
     print("links that hold, by agent count:")
     for row in rows:
         print(f"  {row['holds']:3d} of {row['agents']}  {row['name']}")
+
+
+def push_rows(results: list[dict]) -> list[dict]:
+    """Per agent: each push direction's best hand–block DBN (brel, lined-up trials, plan
+    record) and lined-up approaches on its own steps per 40 000; the reach-limit share."""
+    rows = []
+    for result in results:
+        row: dict = {"source": result["source"]}
+        for link in result["links"]:
+            if not link["name"].startswith("contact ⇒"):
+                continue
+            direction = link["name"].split("block moves ")[1].split(" ")[0]
+            dbn, world = link["agent"], link["world"] or {}
+            plan = dbn["plan"] if dbn else None
+            row[direction] = {
+                "brel": None if dbn is None else dbn["brel"],
+                "plan": None if plan is None else f"{plan['successes']}/{plan['attempts']}",
+                "lined_up": None if dbn is None else dbn.get("lined_up"),
+                "own_per_40k": world.get("approaches_own_per_40k"),
+                "holds": link["holds"],
+            }
+        seen = result.get("experience") or {}
+        row["reach_limit_own"] = seen.get("hand_at_reach_limit_own")
+        rows.append(row)
+    return rows
+
+
+def print_pushes(results: list[dict]) -> None:
+    print("the push, per agent (brel of the best hand–block DBN, its plan's record, lined-up")
+    print("approaches on its own steps per 40 000; the hand at a reach limit on its own steps):")
+    for row in push_rows(results):
+        cells = []
+        for direction in ("right", "left", "far"):
+            cell = row.get(direction)
+            if cell is None:
+                continue
+            brel = "-" if cell["brel"] is None else f"{cell['brel']:.2f}"
+            mark = " ✓" if cell["holds"] else ""
+            cells.append(
+                f"{direction} {brel} plan {cell['plan'] or '-'} own {cell['own_per_40k']}{mark}"
+            )
+        print(f"  {row['source']}: " + "; ".join(cells) + f"; limit {row['reach_limit_own']}")

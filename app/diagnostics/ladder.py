@@ -32,9 +32,21 @@ HAND = 0.8
 BLOCK_DEPTH = 1.0
 """The block's extent in y (sim.dimensions): "lined up" is 0 < y_tb < HAND + BLOCK_DEPTH."""
 LANDMARK_TOLERANCE = 0.3
-"""A landmark this close to a true level counts as the agent having found it."""
+"""A landmark this close to a true level counts as the agent having found it (and on the side
+the hand comes from, up to :data:`LEAD_TOLERANCE`)."""
 APPROACH = 0.25
 """One step of the hand at full speed: a push's cause is the hand crossing this far out."""
+LEAD_TOLERANCE = 2 * APPROACH + 0.05
+"""A contact landmark may sit up to two hand steps before contact, on the side the hand comes
+from: its crossing must precede the block's motion, not share its step (docs/algorithm.md §5)."""
+APPROACH_SIDE = {("x_rl", 0.0): -1, ("x_lr", 0.0): +1, ("y_tb", 0.0): -1}
+"""The side each contact level is approached from (−1: from below), for the lead tolerance."""
+PUSH_HAND_BLOCK = ("x_rl", "x_lr", "y_tb")
+"""The hand–block variables: a push DBN needs one in its antecedent or context."""
+MIN_PLAN_SUCCESSES = 5
+"""A push link holds when its DBN's plan has at least this many successes ..."""
+MIN_PLAN_RATE = 0.5
+"""... at a rate (successes / attempts) of at least this."""
 TRUE_LEVELS = {"x_rl": (0.0,), "x_lr": (0.0,), "y_tb": (0.0, HAND + BLOCK_DEPTH)}
 """Where the hand touches a side of the block: x_rl = 0 its left side, x_lr = 0 its right side,
 y_tb = 0 its near side, y_tb = 1.8 the hand past its far side (the two ends of "lined up")."""
@@ -53,7 +65,7 @@ def ladder(agent, probe: dict | None = None) -> dict[str, Any]:
     links = [
         _motor_link(agent, readings, "h_x", "u_x"),
         _motor_link(agent, readings, "h_y", "u_y"),
-        _landmark_link(agent),
+        _landmark_link(agent, readings),
         *[_push_link(agent, readings, *push) for push in PUSHES],
         *[_edge_link(agent, readings, name, edge) for name, edge, _ in PUSHES],
         _fall_link(agent, readings),
@@ -170,9 +182,12 @@ def _block_starts(readings: dict, edge: str, deadband: float) -> np.ndarray:
 # --- the agent's side ------------------------------------------------------------------------
 
 
-def _best_dbn(agent, wanted) -> dict | None:
-    """The agent's most reliable DBN whose consequent satisfies ``wanted``, described."""
-    dbns = [d for d in agent.model.dbns.values() if wanted(d.consequent)]
+def _best_dbn(agent, wanted, which=None) -> dict | None:
+    """The agent's most reliable DBN whose consequent satisfies ``wanted`` (and that
+    satisfies ``which``, if given), described."""
+    dbns = [
+        d for d in agent.model.dbns.values() if wanted(d.consequent) and (which is None or which(d))
+    ]
     if not dbns:
         return None
     dbn = max(dbns, key=lambda d: (float(d.brel), d.total_trials, -d.id))
@@ -255,7 +270,7 @@ def _motor_link(agent, readings: dict, hand: str, motor: str) -> dict:
     }
 
 
-def _landmark_link(agent) -> dict:
+def _landmark_link(agent, readings: dict) -> dict:
     """The agent's landmarks nearest the true contact levels, and its skills at them: the DBN
     and action that bring the hand into contact from outside (x_rl up through its level, x_lr
     down through its level) and into the lined-up band of y_tb (between its two levels)."""
@@ -265,8 +280,8 @@ def _landmark_link(agent) -> dict:
         own = landmarks.get(name, [])
         rows = []
         for level in levels:
-            nearest = min(own, key=lambda v: abs(v - level), default=None)
-            near = nearest is not None and abs(nearest - level) <= LANDMARK_TOLERANCE
+            nearest = min(own, key=lambda v: _miss(name, level, v), default=None)
+            near = nearest is not None and _miss(name, level, nearest) <= LANDMARK_TOLERANCE
             holds &= near
             nearest_of[(name, level)] = nearest if near else None
             rows.append(
@@ -287,12 +302,66 @@ def _landmark_link(agent) -> dict:
         skills[f"{name}→({low:.3g}, {high:.3g})"] = {"dbn": dbn, "action": _action(agent, wanted)}
     return {
         "name": "hand ⇒ contact (landmarks at the block's sides)",
-        "world": {"true_levels": {k: list(v) for k, v in TRUE_LEVELS.items()}},
+        "world": {
+            "true_levels": {k: list(v) for k, v in TRUE_LEVELS.items()},
+            "crossings": _contact_crossings(agent, readings, nearest_of),
+        },
         "agent": found,
         "skills": skills,
         "action": None,
         "holds": holds,
     }
+
+
+def _miss(name: str, level: float, value: float) -> float:
+    """How far ``value`` misses the true ``level`` of ``name``, in units of
+    :data:`LANDMARK_TOLERANCE`-scaled distance: on the approach side a lead of up to
+    :data:`LEAD_TOLERANCE` counts as :data:`LANDMARK_TOLERANCE`."""
+    side = APPROACH_SIDE.get((name, level))
+    offset = value - level
+    if side is not None and offset * side > 0:
+        return abs(offset) * LANDMARK_TOLERANCE / LEAD_TOLERANCE
+    return abs(offset)
+
+
+def _contact_crossings(agent, readings: dict, nearest_of: dict) -> dict:
+    """Per contact landmark found: its crossings toward contact with the hand lined up, and
+    whether the block then started moving in a later step (within ``soon_window``), in the
+    same step, or not at all (the world's truth of §5's rule that a landmark precedes its
+    effect)."""
+    if not readings or "y_tb" not in readings or "x_rl" not in readings:
+        return {}
+    p = agent.params
+    replaced = readings["_replaced"]
+    lined_y = (readings["y_tb"] > 0.0) & (readings["y_tb"] < HAND + BLOCK_DEPTH)
+    lined_x = (readings["x_rl"] > 0.0) & (readings["x_lr"] < 0.0)
+    found = {}
+    for (name, level), upward, edge, lined in (
+        (("x_rl", 0.0), True, "e_r", lined_y),
+        (("x_lr", 0.0), False, "e_l", lined_y),
+        (("y_tb", 0.0), True, "e_t", lined_x),
+    ):
+        mark = nearest_of.get((name, level))
+        if mark is None or edge not in readings:
+            continue
+        causes = _crossings(readings[name], mark, upward, replaced)
+        causes = causes[lined[causes]]
+        starts = _block_starts(readings, edge, p.direction_deadband)
+        n = len(replaced)
+        causes = causes[causes + p.soon_window < n]
+        is_start = np.zeros(n + 1, dtype=bool)
+        is_start[starts] = True
+        same = is_start[causes]
+        later = np.array(
+            [is_start[c + 1 : c + p.soon_window + 1].any() for c in causes], dtype=bool
+        ).reshape(-1)
+        found[f"{name} {mark:.3g}"] = {
+            "crossings": int(len(causes)),
+            "followed_later": int((later & ~same).sum()),
+            "same_step": int(same.sum()),
+            "not_followed": int((~later & ~same).sum()),
+        }
+    return found
 
 
 def _contact_intervals(landmarks: dict, nearest_of: dict) -> list[tuple[str, float, float]]:
@@ -315,7 +384,11 @@ def _contact_intervals(landmarks: dict, nearest_of: dict) -> list[tuple[str, flo
 
 
 def _push_link(agent, readings: dict, direction: str, edge: str, contact: str) -> dict:
-    """The hand crossing into contact, lined up, ⇒ the block starts moving toward ``edge``."""
+    """The hand crossing into contact, lined up, ⇒ the block starts moving toward ``edge``.
+
+    The agent's side is its best push DBN with a hand–block variable in its antecedent or
+    context (:func:`_push_holds` says when the link holds), the trials of it that were lined
+    up, and the lined-up approaches of the world's side split into babbled and own steps."""
     p = agent.params
     world = None
     if readings and contact in readings and edge in readings:
@@ -338,14 +411,63 @@ def _push_link(agent, readings: dict, direction: str, edge: str, contact: str) -
         )
         world["cause"] = f"the hand comes within {APPROACH} of the block's side, lined up"
         world["effect"] = f"the block starts moving toward the {direction} edge ({edge}'→−)"
+        babbled = agent.model.history.babbled_rows()
+        for kind, mask in (("babbled", babbled), ("own", ~babbled)):
+            held = int(mask.sum())
+            world[f"approaches_{kind}"] = int(mask[causes].sum())
+            world[f"approaches_{kind}_per_40k"] = (
+                None if held == 0 else round(40_000 * float(mask[causes].sum()) / held, 1)
+            )
     wanted = _direction_event(edge + "'", -1)
-    dbn = _best_dbn(agent, wanted)
+
+    def hand_block(dbn) -> bool:
+        return dbn.antecedent.variable in PUSH_HAND_BLOCK or bool(
+            set(dbn.context) & set(PUSH_HAND_BLOCK)
+        )
+
+    dbn = _best_dbn(agent, wanted, hand_block)
+    if dbn is not None:
+        dbn["lined_up"] = _lined_up_trials(agent, dbn["id"], direction)
     return {
         "name": f"contact ⇒ block moves {direction} ({edge}'→−)",
         "world": world,
         "agent": dbn,
+        "any_dbn": _best_dbn(agent, wanted),
         "action": _action(agent, wanted),
-        "holds": _holds(dbn),
+        "holds": _push_holds(dbn),
+    }
+
+
+def _push_holds(dbn: dict | None) -> bool:
+    """A push DBN (hand–block antecedent or context) above 0.75 whose plan succeeded at least
+    :data:`MIN_PLAN_SUCCESSES` times at a rate of at least :data:`MIN_PLAN_RATE`."""
+    if not _holds(dbn):
+        return False
+    plan = dbn["plan"]
+    return plan["successes"] >= MIN_PLAN_SUCCESSES and plan["successes"] >= (
+        MIN_PLAN_RATE * plan["attempts"]
+    )
+
+
+def _lined_up_trials(agent, dbn_id: int, direction: str) -> dict | None:
+    """Of a DBN's buffered trials (its last ``landmark_samples``), those that started with the
+    hand lined up with the block (the world's truth, from the readings at the antecedent), and
+    how many of them succeeded."""
+    model = agent.model
+    dbn = model.dbns[dbn_id]
+    samples, labels = dbn.filled_samples()
+    names = model.learnable
+    if len(labels) == 0 or "y_tb" not in names or "x_rl" not in names:
+        return None
+    if direction in ("right", "left"):
+        y = samples[:, names.index("y_tb")]
+        lined = (y > 0.0) & (y < HAND + BLOCK_DEPTH)
+    else:
+        lined = (samples[:, names.index("x_rl")] > 0.0) & (samples[:, names.index("x_lr")] < 0.0)
+    return {
+        "buffered": int(len(labels)),
+        "lined_up": int(lined.sum()),
+        "lined_up_successes": int(labels[lined].sum()),
     }
 
 
