@@ -34,6 +34,7 @@ class History:
         self.written = 0
         self.last_time = -1
         self.events: deque[tuple[int, int]] = deque()
+        self._occurrences: tuple[int, dict[int, np.ndarray]] = (-1, {})
 
     def add_column(self, name: str) -> None:
         """A revealed variable: its past readings are unknown (NaN)."""
@@ -96,11 +97,16 @@ class History:
         return np.concatenate([ring[split:], ring[:split]])
 
     def occurrences(self) -> dict[int, np.ndarray]:
-        """Event id → the steps (in the buffer) at which it happened."""
+        """Event id → the steps (in the buffer) at which it happened (kept until the next
+        step is appended)."""
+        if self._occurrences[0] == self.written:
+            return self._occurrences[1]
         found: dict[int, list[int]] = {}
         for t, event in self.events:
             found.setdefault(event, []).append(t)
-        return {event: np.array(times) for event, times in found.items()}
+        table = {event: np.array(times) for event, times in found.items()}
+        self._occurrences = (self.written, table)
+        return table
 
     def to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
         """JSON part and arrays."""

@@ -38,7 +38,7 @@ class Replay:
         for j, name in enumerate(history.aux_columns):
             readings[name] = aux[:, j]
         missing = np.full(n, np.nan)
-        values = np.zeros((n, len(model.order)), dtype=np.int64)
+        values = np.zeros((n, len(model.order)), dtype=np.int16)
         known = np.zeros((n, len(model.order)), dtype=bool)
         fresh = np.zeros((n, len(model.order)), dtype=bool)
         replaced = history.replaced_rows()

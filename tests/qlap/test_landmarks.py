@@ -9,6 +9,7 @@ from qlap.crossings import (
     Crossings,
     EventTest,
     best_event_landmark,
+    coincidence,
     explained_occurrences,
     kl_evidence,
     soon_indicator,
@@ -96,12 +97,13 @@ def test_crossing_that_predicts_an_event_gives_an_event_landmark():
     bells = [c for c in cuts if c.detail.startswith("bell→") and " up " in c.detail]
     assert [c.mechanism for c in bells] == ["event"]
     assert bells[0].value == pytest.approx(6.0, abs=0.3)
-    # the walls at 0 and 10 turn p around: real distinctions too, one per period at most
-    assert sorted(round(c.value) for c in cuts) == [0, 6, 9]
+    # the walls at 0 and 10 turn p around: real distinctions too, one per period at most,
+    # each where p passes on its way to the wall, before it turns (§5)
+    assert sorted(round(c.value) for c in cuts) == [1, 6, 9]
     assert model.learn_landmarks(6000).added == []  # every event is explained now
 
 
-def test_landmark_split_deletes_dbns_on_the_interval_and_restarts_context_statistics():
+def test_landmark_split_deletes_dbns_on_the_interval_and_recounts_contexts_from_the_buffer():
     model = Model(THRESHOLD_SPECS, Params())
     model.add_landmark("x", 2.0)
     drive(model, threshold_world(2000, seed=0))
@@ -122,7 +124,10 @@ def test_landmark_split_deletes_dbns_on_the_interval_and_restarts_context_statis
     assert change.invalidated == {Event("x", 2.0, math.inf)}
     assert all(d.id not in model.dbns for d in x_dbns)
     assert sorted(change.removed_dbns) == sorted(d.id for d in x_dbns)
-    assert dbn.id in model.dbns and dbn.table() == {} and dbn.total_trials == 0
+    # the DBN with x in its context keeps its buffered trials, counted again under the new
+    # landmark: below 2 the light never follows, between 2 and 3 and above 3 it always does
+    assert dbn.id in model.dbns
+    assert dbn.table() == {(0,): (0, 133), (2,): (71, 71), (4,): (96, 96)}
     assert dbn.candidate_counts().sum() == 0
     assert model.pairs.count(up_x) == 0
     assert not any(
@@ -132,7 +137,7 @@ def test_landmark_split_deletes_dbns_on_the_interval_and_restarts_context_statis
     assert on_split is None or on_split.id in model.dbns
     drive(model, threshold_world(1000, seed=2), start=6001)
     assert set(dbn.table()) <= {(0,), (2,), (4,)}
-    assert dbn.total_trials > 0
+    assert dbn.total_trials > 300
 
 
 def test_best_context_cut_literal():
@@ -187,3 +192,49 @@ def test_history_ring_buffer_is_bounded_and_in_time_order():
         1: [5, 7],
     }
     assert len(history.events) == 4
+
+
+def test_coincidence_counts_crossings_in_the_effects_step_apart_from_those_before_it():
+    x = np.array([-1.0, -0.5, 0.0, 0.5, 1.0, 0.5, 0.0, -0.5])
+    # the effect at row 2 (x reaches 0 there) and at row 7 (x falls below 0)
+    effect = np.array([2, 7])
+    # 0.0 is crossed at rows 2 (up) and 7 (down): both in the effect's own step
+    assert coincidence(x, 0.0, effect, 3) == (2, 0)
+    # -0.5 is crossed at row 1 (up), one step before the effect (and reached, not crossed,
+    # at row 7)
+    assert coincidence(x, -0.5, effect, 3) == (0, 1)
+    # a break at row 2 (a new object's reading) hides the crossing that ends there
+    breaks = np.zeros(len(x), dtype=bool)
+    breaks[2] = True
+    assert coincidence(x, 0.0, effect, 3, breaks) == (1, 0)
+
+
+def test_an_event_landmark_takes_the_level_crossed_first_among_near_ties():
+    # a point sweeps up 0..9.5 and down; the event follows 4 steps after it passes 6 going up:
+    # every level from 4.5 to 6 precedes the event within the window on every sweep
+    x = np.tile(np.concatenate([np.arange(0, 10, 0.5), np.arange(10, 0, -0.5)]), 10)
+    rows = len(x)
+    ups = np.flatnonzero((x[:-1] < 6.0) & (x[1:] >= 6.0)) + 1
+    soon = soon_indicator(ups + 4, rows, 10)
+    crossings = Crossings.of(x, rows - 10)
+    test = EventTest(0.1, 3.0, 5, 0.0)
+    candidates = np.array([4.5, 5.0, 5.5, 6.0, 7.0])
+    latest = best_event_landmark(crossings, soon, candidates, 0.05, test)
+    first = best_event_landmark(crossings, soon, candidates, 0.05, test, earliest=True)
+    assert (latest.value, latest.direction) == (4.5, "up")  # argmax: the first of the ties
+    assert (first.value, first.direction, first.crossings) == (4.5, "up", 10)
+    # going down, the highest level of the near-ties is crossed first
+    downs = np.flatnonzero((x[:-1] >= 3.0) & (x[1:] < 3.0)) + 1
+    soon_down = soon_indicator(downs + 4, rows, 10)
+    levels = np.array([2.0, 3.0, 3.5, 4.0, 8.0])
+    found = best_event_landmark(crossings, soon_down, levels, 0.05, test, earliest=True)
+    assert (found.value, found.direction) == (4.0, "down")
+
+
+def test_the_history_keeps_its_occurrence_table_until_the_next_step():
+    history = History(4, ["a"])
+    history.append(1, [1.0], [7])
+    table = history.occurrences()
+    assert history.occurrences() is table
+    history.append(2, [2.0], [7])
+    assert history.occurrences()[7].tolist() == [1, 2]
