@@ -6,9 +6,11 @@ exceptions become JSON errors: unknown run 404, wrong state 409, a full process 
 input 422 with a message naming the field, a log that cannot be written 503 with SQLite's
 reason; anything else is a 500 whose body says only that (the traceback goes to the server's
 log).  Every request passes :class:`app.api.guard.Guard` first (Host, Origin, JSON bodies, the
-1 MB body limit, the token).  plotly.js comes from the installed ``plotly`` package, so the
-dashboard works offline; static files are gzipped.  The dashboard, the API and the 3D timeline
-(drawn by the page from the recorded scene) all come through this one app's port.
+1 MB body limit, the token), and every answer carries the security headers of
+:mod:`app.api.headers` (no page can frame it).  plotly.js comes from the installed ``plotly``
+package, so the dashboard works offline; static files are gzipped.  The dashboard, the API and
+the 3D timeline (drawn by the page from the recorded scene) all come through this one app's
+port.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from app.api.guard import Guard
+from app.api.headers import SecurityHeaders
 from app.db import RunNotFound, UnknownColumns
 from app.diagnostics.pairs import UnknownEventError
 from app.runs.loop import RunConfigError
@@ -55,6 +58,7 @@ ROUTERS = (
     "app.api.structure",
     "app.api.studies",
     "app.api.scene",
+    "app.api.view",
 )
 ERROR_STATUS = {
     RunNotFound: 404,
@@ -88,6 +92,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # time); Starlette leaves event streams uncompressed
     app.add_middleware(GZipMiddleware, minimum_size=GZIP_MIN_BYTES, compresslevel=GZIP_LEVEL)
     app.add_middleware(Guard, settings=settings)
+    app.add_middleware(SecurityHeaders)  # outermost: the Guard's refusals carry them too
     _serve_files(app)
     _health(app)
     return app
@@ -103,6 +108,9 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
         yield
     finally:
         app.state.closing.set()
+        view = getattr(app.state, "scene_view", None)
+        if view is not None:
+            await asyncio.to_thread(view.stop)
         await asyncio.to_thread(app.state.manager.shutdown)
 
 

@@ -1,10 +1,12 @@
-"""What every request passes before a router sees it (README, "Security and reliability").
+"""What every request passes before a router sees it (docs/design.md, *Security and
+reliability*).
 
 :class:`Guard` is a plain ASGI middleware (it does not buffer streamed answers):
 
-* **Host check** — the ``Host`` header must name a loopback host (``127.0.0.1``, ``::1``,
-  ``localhost``, ``*.localhost``) or one the user allowed (``--allow-host``,
-  ``QLAP_ALLOWED_HOSTS``); anything else is 400, so a DNS-rebinding page cannot reach the API.
+* **Host check** — the ``Host`` header must be exactly ``host[:port]`` (:func:`parse_host`) and
+  name a loopback host (``127.0.0.1``, ``::1``, ``localhost``, ``*.localhost``) or one the user
+  allowed (``--allow-host``, ``QLAP_ALLOWED_HOSTS``); anything else is 400, so a DNS-rebinding
+  page cannot reach the API.
 * **Origin check** — a state-changing request (any method but GET, HEAD, OPTIONS) that carries
   an ``Origin`` must come from the page's own origin (scheme, host and port), and one whose
   ``Sec-Fetch-Site`` says ``cross-site`` or ``same-site`` is refused: 403.
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 import hmac
 import ipaddress
+import re
 from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
 from urllib.parse import parse_qs, urlsplit
@@ -43,14 +46,45 @@ LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
 TOKEN_COOKIE = "qlap_token"
 
 
-def host_name(host_header: str) -> str:
-    """``Host`` header → lower-case host without port: ``[::1]:80`` → ``::1``."""
+HOST_NAME = re.compile(r"[a-z0-9_](?:[a-z0-9_-]{0,62})(?:\.[a-z0-9_](?:[a-z0-9_-]{0,62}))*\.?")
+"""A host name (or an IPv4 address) as a ``Host`` header may give it: dot-separated labels."""
+DEFAULT_PORTS = {"http": 80, "https": 443}
+
+
+def parse_host(host_header: str) -> tuple[str, int | None] | None:
+    """``Host`` header → ``(lower-case name, port or None)``, or ``None`` when it is no
+    ``host[:port]`` at all: ``[::1]:80`` → ``("::1", 80)``; ``localhost:80@evil.example``,
+    ``a b``, ``::1`` (unbracketed) and ``host:99999`` → ``None``."""
     text = host_header.strip().lower()
+    port_text = None
     if text.startswith("["):
-        return text[1:].split("]", 1)[0]
-    if text.count(":") == 1:
-        text = text.split(":", 1)[0]
-    return text.rstrip(".")
+        inside, bracket, rest = text[1:].partition("]")
+        if not bracket or (rest and not rest.startswith(":")):
+            return None
+        try:
+            name = str(ipaddress.IPv6Address(inside))
+        except ValueError:
+            return None
+        port_text = rest[1:] if rest else None
+    else:
+        name, colon, port_text = text.partition(":")
+        if not colon:
+            port_text = None
+        if not HOST_NAME.fullmatch(name):
+            return None
+        name = name.rstrip(".")
+    if port_text is None:
+        return name, None
+    if not (port_text.isascii() and port_text.isdigit() and 0 < int(port_text) < 65536):
+        return None
+    return name, int(port_text)
+
+
+def host_name(host_header: str) -> str:
+    """``Host`` header → lower-case host without port (``[::1]:80`` → ``::1``); ``""`` when
+    the header is no ``host[:port]``."""
+    parsed = parse_host(host_header)
+    return parsed[0] if parsed is not None else ""
 
 
 def is_loopback(name: str) -> bool:
@@ -72,7 +106,7 @@ class Guard:
 
     def host_allowed(self, name: str) -> bool:
         allowed = self.settings.allowed_hosts
-        return is_loopback(name) or "*" in allowed or name in allowed
+        return bool(name) and (is_loopback(name) or "*" in allowed or name in allowed)
 
     def token_ok(self, headers: Headers) -> bool:
         token = self.settings.token
@@ -115,7 +149,7 @@ class Guard:
             if given:
                 return self._login(given[0])
         if scope["method"] not in SAFE_METHODS:
-            problem = _cross_origin(headers)
+            problem = _cross_origin(headers, scope.get("scheme", "http"))
             if problem:
                 return _error(403, problem)
             kind = headers.get("content-type")
@@ -139,16 +173,30 @@ class Guard:
         return response
 
 
-def _cross_origin(headers: Headers) -> str | None:
+def origin_of(url: str) -> tuple[str, str, int] | None:
+    """An ``Origin`` header → ``(scheme, host name, port)`` with the scheme's default port
+    filled in; ``None`` for anything that is not exactly ``scheme://host[:port]``."""
+    parts = urlsplit(url.strip())
+    if parts.scheme not in DEFAULT_PORTS or parts.path or parts.query or parts.fragment:
+        return None
+    if "@" in parts.netloc or url.strip() != f"{parts.scheme}://{parts.netloc}":
+        return None
+    host = parse_host(parts.netloc)
+    if host is None:
+        return None
+    return parts.scheme, host[0], host[1] or DEFAULT_PORTS[parts.scheme]
+
+
+def _cross_origin(headers: Headers, scheme: str) -> str | None:
+    """Why a state-changing request is refused as cross-origin, or ``None``: its ``Origin``
+    must be this server's own origin, the same scheme, host and port as the request's."""
     origin = headers.get("origin")
     if origin is not None:
-        parts = urlsplit(origin)
-        host = headers.get("host", "").strip().lower()
-        if (
-            origin == "null"
-            or parts.netloc.lower() != host
-            or parts.scheme not in ("http", "https")
-        ):
+        host = parse_host(headers.get("host", ""))
+        own = None
+        if host is not None and scheme in DEFAULT_PORTS:
+            own = (scheme, host[0], host[1] or DEFAULT_PORTS[scheme])
+        if own is None or origin_of(origin) != own:
             return (
                 "cross-origin request refused: this API only takes state-changing "
                 "requests from its own pages"

@@ -45,7 +45,28 @@ def test_loopback_hosts_are_served(guarded, host):
     assert guarded().get("/api/runs", headers={"Host": host}).status_code == 200
 
 
-@pytest.mark.parametrize("host", ["evil.example", "evil.example:8000", "10.0.0.5", ""])
+@pytest.mark.parametrize(
+    "host",
+    [
+        "evil.example",
+        "evil.example:8000",
+        "10.0.0.5",
+        "",
+        "localhost:8000@evil.example",
+        "127.0.0.1:8000@evil.example",
+        "localhost@evil.example",
+        "localhost:8000/evil.example",
+        "localhost:evil.example",
+        "localhost:8000:8000",
+        "localhost:99999",
+        "localhost evil.example",
+        "::1",
+        "[::1]evil.example",
+        "[::1",
+        "[evil.example]:8000",
+        "127.0.0.1%2f.evil.example",
+    ],
+)
 def test_other_hosts_are_400_dns_rebinding_finds_nothing(guarded, host):
     response = guarded().get("/api/runs", headers={"Host": host})
     assert response.status_code == 400
@@ -101,8 +122,48 @@ def test_same_origin_and_originless_requests_pass_the_guard(guarded):
     assert client.post("/api/runs/999/stop").status_code == 404  # curl sends no Origin
     for origin in ("null", "http://127.0.0.1:9999", "http://localhost:8000"):
         assert client.post("/api/runs/999/stop", headers={"Origin": origin}).status_code == 403
+    default_port = client.post(
+        "/api/runs/999/stop", headers={"Origin": "http://127.0.0.1", "Host": "127.0.0.1:80"}
+    )
+    assert default_port.status_code == 404  # :80 is http's own port
     site = client.post("/api/runs/999/stop", headers={"Sec-Fetch-Site": "cross-site"})
     assert (site.status_code, site.json()) == (403, {"detail": "cross-site request refused"})
+
+
+@pytest.mark.parametrize(
+    "origin",
+    [
+        "https://127.0.0.1:8000",  # another scheme: another origin
+        "ws://127.0.0.1:8000",
+        "http://127.0.0.1",  # port 80, not 8000
+        "http://127.0.0.1:8000/",
+        "http://127.0.0.1:8000/path",
+        "http://user@127.0.0.1:8000",
+        "http://127.0.0.1:8000@evil.example",
+        "http://127.0.0.1:8000.evil.example",
+        "http://127.0.0.1:08000x",
+        "HTTP://evil.example:8000",
+        "",
+    ],
+)
+def test_the_origin_must_match_in_scheme_host_and_port(guarded, origin):
+    response = guarded().post("/api/runs/999/stop", headers={"Origin": origin})
+    assert response.status_code == 403
+    assert response.json()["detail"].startswith("cross-origin request refused")
+
+
+def test_parse_host_reads_only_host_and_port():
+    from app.api.guard import origin_of, parse_host
+
+    assert parse_host("LocalHost:8000") == ("localhost", 8000)
+    assert parse_host("[::1]:8000") == ("::1", 8000)
+    assert parse_host("[0:0::1]") == ("::1", None)
+    assert parse_host("lab.example.") == ("lab.example", None)
+    assert parse_host("localhost:8000@evil.example") is None
+    assert parse_host("localhost:0") is None
+    assert origin_of("http://127.0.0.1:8000") == ("http", "127.0.0.1", 8000)
+    assert origin_of("https://lab.example") == ("https", "lab.example", 443)
+    assert origin_of("http://127.0.0.1:8000@evil.example") is None
 
 
 @pytest.mark.parametrize(
