@@ -21,6 +21,8 @@ from __future__ import annotations
 from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
 
+from app.view.policy import is_view_path, view_policy
+
 Scope = MutableMapping[str, Any]
 Message = MutableMapping[str, Any]
 Receive = Callable[[], Awaitable[Message]]
@@ -55,6 +57,8 @@ def content_security_policy(path: str) -> str:
     (``ws:``/``wss:`` to this host) in ``connect-src`` — give those to its path only.
     """
     policy = dict(BASE_POLICY)
+    if is_view_path(path):  # viser's client: see app/view/policy.py for why it needs more
+        policy = view_policy(policy)
     if path.startswith(DOCS_PATHS):
         policy["script-src"] = f"'self' 'unsafe-inline' {DOCS_CDN}"
         policy["style-src"] = f"'self' 'unsafe-inline' {DOCS_CDN}"
@@ -65,7 +69,7 @@ def content_security_policy(path: str) -> str:
 def security_headers(path: str) -> list[tuple[bytes, bytes]]:
     """The headers every answer to ``path`` carries (raw ASGI pairs)."""
     return [
-        (b"x-frame-options", b"DENY"),
+        (b"x-frame-options", b"SAMEORIGIN" if is_view_path(path) else b"DENY"),
         (b"content-security-policy", content_security_policy(path).encode("latin-1")),
         (b"x-content-type-options", b"nosniff"),
         (b"referrer-policy", b"no-referrer"),
