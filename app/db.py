@@ -14,6 +14,7 @@ from typing import Any
 
 import sqlite_utils
 
+from app.runs.processes import process_start
 from app.schema import (  # noqa: F401  (the log's names, used as app.db.X across the app)
     ACTIVE_STATUSES,
     CHILD_TABLES,
@@ -153,8 +154,13 @@ class RunLog:
             return int(self.db["runs"].insert(row).last_pk)
 
     def update_run(self, run_id: int, **fields: Any) -> None:
-        """Set columns of a run row (``pid``, ``viser_port``, ``step``, ``checkpoint`` …)."""
+        """Set columns of a run row (``pid``, ``viser_port``, ``step``, ``checkpoint`` …); a
+        ``pid`` comes with its process's start time (``pid_started``), so a reused pid is
+        never taken for the run's process (app/runs/processes.py)."""
         self.flush()
+        if "pid" in fields and "pid_started" not in fields:
+            pid = fields["pid"]
+            fields["pid_started"] = process_start(pid) if pid is not None else None
         values = {k: _dumps(v) if k in JSON_COLUMNS else v for k, v in fields.items()}
         with self.db.atomic():
             self.db["runs"].update(run_id, values)
@@ -396,17 +402,21 @@ def delete_run(db: sqlite_utils.Database, run_id: int) -> None:
 
 
 def mark_interrupted(
-    db: sqlite_utils.Database, is_alive: Callable[[int], bool], grace: float = 60.0
+    db: sqlite_utils.Database,
+    is_alive: Callable[[int, str | None], bool],
+    grace: float = 60.0,
 ) -> list[int]:
     """Mark runs left active by a process that is gone as ``interrupted``; return their ids.
 
-    A run with no pid yet counts as gone only ``grace`` seconds after it was created: another
-    process (a study's) may be between creating its row and starting it.
+    ``is_alive(pid, pid_started)`` says whether the process recorded in the row still runs
+    (:func:`app.runs.processes.owner_alive`: a reused pid is not).  A run with no pid yet
+    counts as gone only ``grace`` seconds after it was created: another process (a study's)
+    may be between creating its row and starting it.
     """
     placeholders = ",".join("?" for _ in ACTIVE_STATUSES)
     rows = list(
         db.query(
-            f"select id, pid, created_at from runs where status in ({placeholders})",
+            f"select id, pid, pid_started, created_at from runs where status in ({placeholders})",
             list(ACTIVE_STATUSES),
         )
     )
@@ -415,7 +425,7 @@ def mark_interrupted(
         row["id"]
         for row in rows
         if (row["pid"] is None and now - row["created_at"] > grace)
-        or (row["pid"] is not None and not is_alive(row["pid"]))
+        or (row["pid"] is not None and not is_alive(row["pid"], row["pid_started"]))
     ]
     with db.atomic():
         for run_id in dead:

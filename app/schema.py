@@ -33,6 +33,7 @@ SCHEMA: dict[str, dict[str, Any]] = {
             "started_at": float,
             "finished_at": float,
             "pid": int,
+            "pid_started": str,
             "viser_port": int,
             "step": int,
             "steps": int,

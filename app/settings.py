@@ -15,14 +15,39 @@
   Bearer``, or the cookie the dashboard gets from ``/?token=…``) |
 | ``QLAP_ALLOWED_HOSTS`` | none | comma-separated host names accepted in ``Host`` besides the
   loopback names (``*`` accepts any) |
+| ``QLAP_RUN_MEMORY`` | a quarter of the machine's memory | most memory one run may use
+  (``4G``, ``512M``, bytes): a run estimated over it is refused (422), its worker is limited
+  to it |
 """
 
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
+
+MIN_RUN_MEMORY = 512 * 2**20
+"""The smallest run memory budget accepted: a worker holds about 300 MiB before it learns."""
+BUDGET_SHARE = 4
+"""A run's default memory budget is the machine's memory divided by this."""
+_SIZE = re.compile(r"\s*(\d+(?:\.\d+)?)\s*([kmgt]?)(i?b?)\s*", re.IGNORECASE)
+_UNITS = {"": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
+
+
+def machine_memory() -> int:
+    """The machine's physical memory in bytes."""
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def parse_size(text: str) -> int:
+    """``"4G"``, ``"512M"``, ``"1.5GiB"``, ``"1000000"`` → bytes (binary units);
+    ``ValueError`` otherwise."""
+    match = _SIZE.fullmatch(text)
+    if match is None:
+        raise ValueError(f"not a size like 4G, 512M or 1000000: {text!r}")
+    return int(float(match.group(1)) * _UNITS[match.group(2).lower()])
 
 
 class SettingsError(ValueError):
@@ -54,6 +79,8 @@ class Settings:
     """When set, the secret every ``/api`` request must carry (``QLAP_TOKEN``)."""
     allowed_hosts: tuple[str, ...] = ()
     """Host names accepted besides the loopback ones (``QLAP_ALLOWED_HOSTS``; ``*``: any)."""
+    run_memory: int | None = None
+    """Most bytes one run may use (``QLAP_RUN_MEMORY``; None: a quarter of the machine's)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "db_path", Path(self.db_path))
@@ -62,6 +89,12 @@ class Settings:
             self, "allowed_hosts", tuple(h.strip().lower() for h in self.allowed_hosts if h.strip())
         )
         object.__setattr__(self, "token", self.token or None)
+
+    @property
+    def memory_budget(self) -> int:
+        """Most bytes one run may use: ``run_memory``, else a quarter of the machine's memory
+        (app/runs/memory.py estimates a run's need against it and limits its worker to it)."""
+        return self.run_memory or machine_memory() // BUDGET_SHARE
 
     @property
     def checkpoint_root(self) -> Path:
@@ -91,6 +124,7 @@ class Settings:
             max_streams=_positive_int(env, "QLAP_MAX_STREAMS", 32),
             token=env.get("QLAP_TOKEN") or None,
             allowed_hosts=tuple(env.get("QLAP_ALLOWED_HOSTS", "").split(",")),
+            run_memory=_size(env, "QLAP_RUN_MEMORY"),
         )
 
 
@@ -104,6 +138,21 @@ def _positive_int(env: Mapping[str, str], name: str, default: int) -> int:
         raise SettingsError(f"{name} must be a whole number, not {text!r}") from None
     if value < 1:
         raise SettingsError(f"{name} must be at least 1, not {value}")
+    return value
+
+
+def _size(env: Mapping[str, str], name: str) -> int | None:
+    text = env.get(name)
+    if text is None or text == "":
+        return None
+    try:
+        value = parse_size(text)
+    except ValueError:
+        raise SettingsError(
+            f"{name} must be a size like 4G, 512M or 1000000, not {text!r}"
+        ) from None
+    if value < MIN_RUN_MEMORY:
+        raise SettingsError(f"{name} must be at least 512M, not {text!r}")
     return value
 
 

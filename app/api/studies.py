@@ -27,7 +27,6 @@ from app.api.deps import error_responses, get_manager, get_settings
 from app.api.models import MAX_STEPS, Int
 from app.runs.loop import EpisodeEnd
 from app.runs.manager import RunLimitReached, RunManager
-from app.runs.processes import pid_alive
 from app.settings import Settings
 from app.studies import experiment, report, study
 
@@ -131,7 +130,7 @@ StudyKey = Annotated[str, FastPath(max_length=200, description="the study's id o
 
 
 def _model(settings: Settings, record: study.StudyRecord) -> Study:
-    alive = record.status == "running" and record.pid is not None and pid_alive(record.pid)
+    alive = record.status == "running" and record.process_alive
     fields = record.to_dict()
     if record.status == "running" and not alive:
         fields["status"] = "interrupted"  # its process died without saying so (kill -9)
@@ -269,7 +268,7 @@ def get_csv(key: StudyKey, settings: SettingsDep) -> PlainTextResponse:
 def stop_study(key: StudyKey, settings: SettingsDep) -> Study:
     """Ask a running study to stop (its agents checkpoint); 409 when it is not running."""
     record = _study(settings, key)
-    if record.status != "running" or record.pid is None or not pid_alive(record.pid):
+    if record.status != "running" or not record.process_alive:
         raise HTTPException(status.HTTP_409_CONFLICT, f"study {record.id} is not running")
     os.kill(record.pid, signal.SIGTERM)
     return _model(settings, record)

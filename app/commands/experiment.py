@@ -144,9 +144,23 @@ def _open(args: argparse.Namespace, settings):
             params=parse_overrides(args.overrides),
             episode_end=args.episode_end,
         )
+        _check_memory(config, settings)
         return experiment.open_study(settings.db_path, config, args.name)
     except (experiment.StudyError, study.StudyNotFound) as error:
         raise CommandError(str(error)) from None
+
+
+def _check_memory(config, settings) -> None:
+    """Each agent must fit the memory budget of a run (``QLAP_RUN_MEMORY``), as through the
+    API: a :class:`CommandError` naming the field otherwise."""
+    from app.runs.memory import MemoryBudgetExceeded, check_budget
+    from app.studies.study import run_config
+
+    for condition in config.conditions:
+        try:
+            check_budget(run_config(config, condition, 0), settings.memory_budget)
+        except MemoryBudgetExceeded as error:
+            raise CommandError(str(error)) from None
 
 
 def _interrupt(signum, frame) -> None:

@@ -17,7 +17,13 @@ import sys
 import time
 from pathlib import Path
 
-from app.cli import CommandError, add_episode_end_argument, add_set_argument, parse_overrides
+from app.cli import (
+    CommandError,
+    add_episode_end_argument,
+    add_set_argument,
+    load_settings,
+    parse_overrides,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -82,6 +88,7 @@ def _params(args: argparse.Namespace):
 
 def _config(args: argparse.Namespace):
     from app.runs.loop import RunConfig, RunConfigError
+    from app.runs.memory import check_budget
 
     hidden = tuple(h.strip() for h in args.hidden.split(",") if h.strip())
     config = RunConfig(
@@ -97,6 +104,7 @@ def _config(args: argparse.Namespace):
     )
     try:
         config.validate()
+        check_budget(config, load_settings(None).memory_budget)  # QLAP_RUN_MEMORY, as the API
     except RunConfigError as error:
         raise CommandError(str(error)) from error
     if args.resume and args.checkpoint_dir is None:

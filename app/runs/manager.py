@@ -29,10 +29,20 @@ from pathlib import Path
 
 from app import db as runlog
 from app.db import ACTIVE_STATUSES, RunLog, RunNotFound
+from app.runs.errors import (  # noqa: F401  (the manager's errors, imported from here)
+    DatabaseUnwritable,
+    RunLimitReached,
+    RunNotActive,
+    RunNotOwned,
+    RunNotResumable,
+    RunOfStudy,
+    RunStillActive,
+)
 from app.runs.loop import RunConfig
+from app.runs.memory import check_budget
 from app.runs.pace import check_pace
-from app.runs.processes import pid_alive
-from app.runs.worker import WorkerSpec, failure_reason, start_worker
+from app.runs.processes import owner_alive
+from app.runs.worker import FINISHING, PHASES, WorkerSpec, failure_reason, start_worker
 from app.settings import Settings
 
 LOG = logging.getLogger("qlap.manager")
@@ -44,68 +54,18 @@ REAP_EVERY = 0.5
 """Seconds between looks at the workers for ones that died."""
 STOP_WAIT = 2.0
 """Seconds a stop request waits for the worker before answering that it is still stopping."""
+STOP_GRACE = 1.5
+"""Seconds a worker gets to stop by itself; one still starting or stepping after that (in a
+long allocation or learning step) is killed, so a stop ends a run within :data:`STOP_WAIT`
+in every phase; one finishing (writing its final checkpoint) is waited for."""
 
 
-class RunLimitReached(RuntimeError):
-    """The process budget (``QLAP_MAX_RUNS``) has no room: runs and studies share it."""
-
-    def __init__(self, limit: int, used: int | None = None, wanted: int = 1, studies: bool = False):
-        if not studies and wanted == 1:
-            text = f"{limit} run(s) already going, the most allowed (QLAP_MAX_RUNS)"
-        else:
-            text = (
-                f"{used} of the {limit} processes allowed (QLAP_MAX_RUNS) are in use by runs "
-                f"and studies; this needs {wanted}"
-            )
-        super().__init__(text)
-        self.limit = limit
+OWNER_GONE = "the process running it is gone"
 
 
-class DatabaseUnwritable(RuntimeError):
-    """The log cannot be written now (HTTP 503), with SQLite's reason."""
-
-    def __init__(self, reason: str):
-        super().__init__(f"the run log cannot be written: {reason}")
-        self.reason = reason
-
-
-class RunNotResumable(RuntimeError):
-    """The run cannot be continued (wrong state, a study's run, no checkpoint)."""
-
-
-class RunOfStudy(RuntimeError):
-    """A study's run: it goes (and is deleted) with its study."""
-
-    def __init__(self, run_id: int, study_id: int):
-        super().__init__(f"run {run_id} is an agent of study {study_id}; it goes with its study")
-        self.run_id = run_id
-
-
-class RunNotActive(RuntimeError):
-    """The run is not going, so it cannot be stopped."""
-
-    def __init__(self, run_id: int, status: str):
-        super().__init__(f"run {run_id} is {status}, not running")
-        self.run_id = run_id
-        self.status = status
-
-
-class RunNotOwned(RuntimeError):
-    """The run is going in a process this server did not start (a study's)."""
-
-    def __init__(self, run_id: int, study_id: int | None):
-        where = f"study {study_id}" if study_id is not None else "another process"
-        super().__init__(f"run {run_id} is running in {where}, not in this server; stop it there")
-        self.run_id = run_id
-
-
-class RunStillActive(RuntimeError):
-    """The run is going; stop it before deleting it."""
-
-    def __init__(self, run_id: int, status: str):
-        super().__init__(f"run {run_id} is {status}; stop it before deleting it")
-        self.run_id = run_id
-        self.status = status
+def _phase(worker: Worker) -> int | None:
+    phase = getattr(worker.process, "qlap_phase", None)
+    return None if phase is None else int(phase.value)
 
 
 @dataclass
@@ -130,7 +90,7 @@ class RunManager:
         self.write_error: str | None = None
         """Why the last write to the log failed, until one succeeds."""
         try:
-            self.interrupted = runlog.mark_interrupted(self.log.db, pid_alive)
+            self.interrupted = runlog.mark_interrupted(self.log.db, owner_alive)
         except WRITE_ERRORS as error:
             self.interrupted = []
             self._failed_write(error)
@@ -173,14 +133,14 @@ class RunManager:
     def _foreign_study_agents(self) -> int:
         placeholders = ",".join("?" for _ in ACTIVE_STATUSES)
         rows = self.log.db.execute(
-            f"select study_id, pid from runs where study_id is not null and status in "
-            f"({placeholders})",
+            f"select study_id, pid, pid_started from runs where study_id is not null and "
+            f"status in ({placeholders})",
             list(ACTIVE_STATUSES),
         ).fetchall()
         return sum(
             1
-            for study_id, pid in rows
-            if study_id not in self._studies and pid is not None and pid_alive(pid)
+            for study_id, pid, started in rows
+            if study_id not in self._studies and owner_alive(pid, started)
         )
 
     def _make_room(self, wanted: int) -> None:
@@ -221,6 +181,7 @@ class RunManager:
         the process budget, :class:`DatabaseUnwritable` when the log cannot be written.
         """
         config.validate()
+        check_budget(config, self.settings.memory_budget, self.settings.log_every)
         with self._lock:
             self.reap()
             self._make_room(1)
@@ -251,6 +212,7 @@ class RunManager:
             view_fps=self.settings.view_fps,
             parent_pid=os.getpid(),
             resume=resume,
+            memory_limit=self.settings.memory_budget,
         )
         try:
             process, stop_event, reason = start_worker(spec)
@@ -291,6 +253,7 @@ class RunManager:
             config = RunConfig.from_dict(run["config"])
             if step >= config.steps:
                 raise RunNotResumable(f"run {run_id} has spent its {config.steps} steps")
+            check_budget(config, self.settings.memory_budget, self.settings.log_every)
             self._make_room(1)
             self._write(lambda: self._rewind(run_id, step, str(latest)))
             self._spawn(run_id, config, resume=True)
@@ -327,9 +290,13 @@ class RunManager:
     def stop(self, run_id: int, wait: float = STOP_WAIT) -> bool:
         """Ask a run to stop; True when it has stopped within ``wait`` seconds.
 
-        The row says ``stopping`` at once.  A worker in the middle of an evaluation finishes it
-        first; one still going after ``stop_timeout`` seconds is terminated (and marked
-        ``failed``) by a background thread.
+        The row says ``stopping`` at once.  A worker stops by itself at its next look at the
+        stop event (every 0.1 s, evaluations included) and writes a final checkpoint; one still
+        starting or stepping after :data:`STOP_GRACE` (a long allocation or learning step) is
+        killed and its run ``stopped`` with a note (it resumes from its last checkpoint); one
+        finishing gets ``stop_timeout`` seconds before it is terminated (and marked ``failed``)
+        by a background thread.  A run whose recorded process is gone (a worker of an earlier
+        server) is marked ``interrupted``.
         """
         with self._lock:
             worker = self._workers.get(run_id)
@@ -339,6 +306,9 @@ class RunManager:
             if run["status"] not in ACTIVE_STATUSES:
                 raise RunNotActive(run_id, run["status"])
             if worker is None:
+                if run["pid"] is not None and not owner_alive(run["pid"], run.get("pid_started")):
+                    self._write(lambda: self._end_row(run_id, "interrupted", OWNER_GONE))
+                    return True
                 raise RunNotOwned(run_id, run["study_id"])
             first_request = not worker.stop_event.is_set()
             worker.stop_event.set()
@@ -347,7 +317,10 @@ class RunManager:
                     self._write(lambda: self._mark_stopping(run_id))
                 except DatabaseUnwritable:
                     pass  # the worker stops all the same; its last write says how it ended
-        worker.process.join(wait)
+        worker.process.join(min(wait, STOP_GRACE))
+        if worker.process.is_alive() and _phase(worker) != FINISHING:
+            self._kill_stopping(worker)
+        worker.process.join(max(0.0, wait - STOP_GRACE))
         if not worker.process.is_alive():
             self.reap()
             return True
@@ -359,6 +332,34 @@ class RunManager:
                 daemon=True,
             ).start()
         return False
+
+    def _kill_stopping(self, worker: Worker) -> None:
+        """End a worker that did not stop within :data:`STOP_GRACE` (not finishing): its run is
+        ``stopped`` with a note and resumes from its last checkpoint."""
+        phase = PHASES.get(_phase(worker), "starting")
+        worker.process.kill()
+        worker.process.join(2.0)
+        note = (
+            f"stopped while {phase}: it did not stop within {STOP_GRACE:g} s, so it was "
+            "ended; it resumes from its last checkpoint"
+        )
+        with self._lock:
+            if self._workers.get(worker.run_id) is worker and not worker.process.is_alive():
+                del self._workers[worker.run_id]
+                try:
+                    self._write(lambda: self._end_row(worker.run_id, "stopped", note))
+                except DatabaseUnwritable:
+                    self._unsettled[worker.run_id] = note
+
+    def _end_row(self, run_id: int, status: str, note: str) -> None:
+        """Give a still active row an end ``status`` and its reason."""
+        placeholders = ",".join("?" for _ in ACTIVE_STATUSES)
+        with self.log.db.atomic():
+            self.log.db.execute(
+                f"update runs set status = ?, error = ?, finished_at = ? where id = ? and "
+                f"status in ({placeholders})",
+                [status, note, time.time(), run_id, *ACTIVE_STATUSES],
+            )
 
     def set_pace(self, run_id: int, pace: float | None) -> None:
         """Cap a going run's steps per second (None: unlimited); its worker reads it within a
@@ -398,7 +399,7 @@ class RunManager:
         with self._lock:
             self.reap()
             run = runlog.get_run(self.log.db, run_id)
-            elsewhere = run["pid"] is not None and pid_alive(run["pid"])
+            elsewhere = owner_alive(run["pid"], run.get("pid_started"))
             if run_id in self._workers or (run["status"] in ACTIVE_STATUSES and elsewhere):
                 raise RunStillActive(run_id, run["status"])
             if run["study_id"] is not None:
@@ -412,12 +413,19 @@ class RunManager:
         return self.settings.checkpoint_root / f"run-{run_id}"
 
     def shutdown(self, timeout: float | None = None) -> None:
-        """Stop every worker (stop event, then terminate) and the reaper; no orphans."""
+        """Stop every worker (stop event; one not finishing after :data:`STOP_GRACE` is killed,
+        one finishing is terminated after ``timeout``) and the reaper; no orphans."""
         self._closing.set()
         with self._lock:
             workers = list(self._workers.values())
         for worker in workers:
             worker.stop_event.set()
+        grace = time.monotonic() + STOP_GRACE
+        for worker in workers:
+            worker.process.join(max(0.0, grace - time.monotonic()))
+        for worker in workers:
+            if worker.process.is_alive() and _phase(worker) != FINISHING:
+                self._kill_stopping(worker)
         deadline = time.monotonic() + (self.settings.stop_timeout if timeout is None else timeout)
         for worker in workers:
             self._join(worker, max(0.0, deadline - time.monotonic()))

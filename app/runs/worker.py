@@ -27,6 +27,7 @@ from typing import Any
 
 from app.db import RunLog
 from app.runs.loop import RunConfig, RunLoop
+from app.runs.memory import limit_memory, memory_error_reason
 from app.runs.pace import Pacer
 from app.runs.record import SceneRecorder
 
@@ -52,6 +53,15 @@ class WorkerSpec:
     """Continue from the newest checkpoint in ``checkpoint_dir`` (``POST .../resume``)."""
     record: bool = True
     """Record the scene every step (:mod:`app.runs.record`) for the dashboard's 3D timeline."""
+    memory_limit: int | None = None
+    """The OS limit of the worker's memory in bytes (``QLAP_RUN_MEMORY``; app/runs/memory.py)."""
+
+
+STARTING, STEPPING, FINISHING = 0, 1, 2
+"""The worker's phase, which it keeps in a shared byte for its manager: building its world and
+agent (allocating their buffers, loading a checkpoint), stepping (learning, evaluating and
+checkpointing included), and finishing after a stop (its final progress and checkpoint)."""
+PHASES = {STARTING: "starting", STEPPING: "stepping", FINISHING: "finishing"}
 
 
 class Watch:
@@ -149,14 +159,18 @@ class Recorder:
         self.action_status = now
 
 
-def run_worker(spec: WorkerSpec, stop_event: Event | None = None, reason: Any = None) -> str:
+def run_worker(
+    spec: WorkerSpec, stop_event: Event | None = None, reason: Any = None, phase: Any = None
+) -> str:
     """Run one run to its end and return its final status (the target of a spawned process).
 
     A crash is logged as the run's ``failed`` status with a one-line reason (the traceback goes
     to stderr, never into the log the API shows).  When even that write fails (a full disk, a
     read-only database) the reason goes into ``reason`` (a shared byte array, when given) and
-    the run manager writes it once it can."""
+    the run manager writes it once it can.  ``phase`` (a shared byte, when given) is kept at
+    :data:`STARTING`, :data:`STEPPING` or :data:`FINISHING`."""
     log = loop = view = None
+    _set_phase(phase, STARTING)
     try:
         log = RunLog(spec.db_path)
         log.update_run(spec.run_id, pid=os.getpid())
@@ -164,12 +178,20 @@ def run_worker(spec: WorkerSpec, stop_event: Event | None = None, reason: Any = 
         loop = RunLoop(spec.config, checkpoint_dir=checkpoints, resume=spec.resume)
         view = _open_view(spec, loop, log)
         log.set_status(spec.run_id, "running")
-        status = _drive(spec, loop, view, log, Watch(stop_event, spec.parent_pid))
+        _set_phase(phase, STEPPING)
+        status = _drive(spec, loop, view, log, Watch(stop_event, spec.parent_pid), phase)
         log.set_status(spec.run_id, status)
         return status
     except BaseException as error:  # a crash of any kind must reach the log
+        if isinstance(error, MemoryError):
+            loop = view = None  # what it holds is freed before the failure is written
+            text = memory_error_reason(error, spec.memory_limit)
+        else:
+            text = _describe(error)
+        if reason is not None:
+            _put_reason(reason, text)  # first: it needs no memory
         traceback.print_exception(error, file=sys.stderr)
-        _record_failure(spec, log, _describe(error), reason)
+        _record_failure(spec, log, text, reason)
         if isinstance(error, Exception):
             return "failed"
         raise
@@ -206,7 +228,14 @@ def _open_view(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> Any:
     return view
 
 
-def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch) -> str:
+def _set_phase(phase: Any, value: int) -> None:
+    if phase is not None:
+        phase.value = value
+
+
+def _drive(
+    spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch, phase: Any = None
+) -> str:
     scene = _scene_recorder(spec, loop, log)
     recorder = Recorder(log, spec.run_id, scene)
     pacer = Pacer(lambda: _pace(log, spec.run_id))
@@ -241,6 +270,7 @@ def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch
         )
     except StopRequested:
         pass  # an evaluation left half way: not logged; the run stops at its step
+    _set_phase(phase, FINISHING)
     if scene is not None:
         scene.capture(agent.t, world, agent)  # the last step (the loop ends before a look)
     _final_progress(loop, recorder)
@@ -340,11 +370,14 @@ def _close(view: Any, loop: Any, log: RunLog | None) -> None:
                 pass
 
 
-def worker_main(spec: WorkerSpec, stop_event: Event, reason: Any = None) -> None:
+def worker_main(spec: WorkerSpec, stop_event: Event, reason: Any = None, phase: Any = None) -> None:
     """A spawned worker's entry point: Ctrl-C reaches the whole process group, but only the
-    parent decides when a run stops (it sets the stop event), so the worker ignores SIGINT."""
+    parent decides when a run stops (it sets the stop event), so the worker ignores SIGINT.
+    It runs under the OS memory limit of its spec (an allocation past it is a
+    ``MemoryError``: the run fails, nothing else does)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    run_worker(spec, stop_event, reason)
+    limit_memory(spec.memory_limit)
+    run_worker(spec, stop_event, reason, phase)
 
 
 REASON_BYTES = 2048
@@ -355,19 +388,21 @@ def start_worker(
     spec: WorkerSpec, context: BaseContext | None = None
 ) -> tuple[BaseProcess, Event, Any]:
     """Spawn a worker process for ``spec``; return it, its stop event and its reason array
-    (:func:`failure_reason` reads it)."""
+    (:func:`failure_reason` reads it).  Its phase (:data:`PHASES`) is ``process.qlap_phase``."""
     context = context or multiprocessing.get_context("spawn")
     stop_event = context.Event()
     reason = context.Array("c", REASON_BYTES, lock=False)
+    phase = context.Value("b", STARTING, lock=False)
     process = context.Process(
         target=worker_main,
-        args=(spec, stop_event, reason),
+        args=(spec, stop_event, reason, phase),
         name=f"qlap-run-{spec.run_id}",
         daemon=True,
     )
     process.start()
     # the child unpickles both at start: they must outlive a caller that drops them (`_`)
-    process.qlap_shared = (stop_event, reason)
+    process.qlap_shared = (stop_event, reason, phase)
+    process.qlap_phase = phase
     return process, stop_event, reason
 
 

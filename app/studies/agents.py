@@ -17,6 +17,7 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
+from app.runs.processes import process_start
 from app.studies.sink import LogClient
 from app.studies.store import CheckpointStore
 from app.studies.study import StudyConfig, run_config
@@ -135,7 +136,13 @@ def _resume_and_drive(log, task: AgentTask) -> tuple[str, int]:
     loop = RunLoop(config, checkpoint_dir=folder, resume=resume)
     try:
         log.forget_after(run_id, loop.t)
-        log.update_run(run_id, pid=os.getpid(), checkpoint=store.run_path(run_id), step=loop.t)
+        log.update_run(
+            run_id,
+            pid=os.getpid(),
+            pid_started=process_start(),
+            checkpoint=store.run_path(run_id),
+            step=loop.t,
+        )
         log.set_status(run_id, "running")
 
         scene = SceneRecorder(run_id) if hasattr(loop.world, "block_pose") else None

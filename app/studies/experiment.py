@@ -17,7 +17,6 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from app.runs.processes import pid_alive
 from app.studies import study
 from app.studies.agents import AgentTask, _init_worker, _run_agent_on_ray, run_agent
 from app.studies.sink import Sink
@@ -73,7 +72,7 @@ def open_study(db_path: str | Path, config: StudyConfig, name: str | None = None
             "or choose another --name"
         )
     running = record.status == "running" and record.pid and record.pid != os.getpid()
-    if running and pid_alive(record.pid):
+    if running and record.process_alive:
         raise StudyError(f"study {name!r} is already running (pid {record.pid})")
     return record
 

@@ -20,6 +20,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from app.runs.processes import process_start
+
 LOGGED = frozenset(
     {
         "update_run",
@@ -131,7 +133,7 @@ class Sink:
                 self.outcomes[outcome["run_id"]] = outcome
             elif name in LOGGED:
                 if name == "update_run" and "pid" in kwargs and not self.local_pids:
-                    kwargs = {**kwargs, "pid": os.getpid()}
+                    kwargs = {**kwargs, "pid": os.getpid(), "pid_started": process_start()}
                 getattr(self.log, name)(*args, **kwargs)
 
     def wait_for(self, run_ids: set[int], timeout: float = 60.0) -> None:

@@ -34,6 +34,7 @@ import sqlite_utils
 
 from app import db as log
 from app.runs.loop import EPISODE_ENDS
+from app.runs.processes import owner_alive, process_start
 from qlap.actions import BANG_ACTION, hand_block_actions
 from qlap.params import Params
 
@@ -176,10 +177,18 @@ class StudyRecord:
     finished: str | None
     checkpoints: str | None = None
     """The checkpoint store its agents use (a folder or a URL); None: the settings' folder."""
+    pid_started: str | None = None
+    """The start time of the process ``pid`` names (app/runs/processes.py: pids are reused)."""
 
     def to_dict(self) -> dict:
-        """JSON-ready."""
-        return dict(self.__dict__)
+        """JSON-ready (without the process's start time)."""
+        return {k: v for k, v in self.__dict__.items() if k != "pid_started"}
+
+    @property
+    def process_alive(self) -> bool:
+        """Whether the process recorded as running it still runs (the same process, not a
+        later one given its pid)."""
+        return owner_alive(self.pid, self.pid_started)
 
 
 def now() -> str:
@@ -201,8 +210,9 @@ def connect(db_path: str | Path) -> Iterator[sqlite_utils.Database]:
 def ensure_table(db: sqlite_utils.Database) -> None:
     """Create the ``studies`` table if it is missing (and add columns a newer version has)."""
     if "studies" in db.table_names():
-        if "checkpoints" not in db["studies"].columns_dict:
-            db["studies"].add_column("checkpoints", str)
+        for column in ("checkpoints", "pid_started"):
+            if column not in db["studies"].columns_dict:
+                db["studies"].add_column(column, str)
         return
     db["studies"].create(
         {
@@ -215,6 +225,7 @@ def ensure_table(db: sqlite_utils.Database) -> None:
             "created": str,
             "finished": str,
             "checkpoints": str,
+            "pid_started": str,
         },
         pk="id",
         not_null={"name", "config", "status", "created"},
@@ -260,6 +271,7 @@ def set_status(
     assert status in STATUSES, status
     update: dict = {"status": status, "error": error}
     update["pid"] = os.getpid() if status == "running" else None
+    update["pid_started"] = process_start() if status == "running" else None
     update["finished"] = now() if status in ("finished", "failed", "interrupted") else None
     with connect(db_path) as db:
         db["studies"].update(study_id, update)
@@ -284,6 +296,7 @@ def _record(row: dict) -> StudyRecord:
         created=row["created"],
         finished=row.get("finished"),
         checkpoints=row.get("checkpoints"),
+        pid_started=row.get("pid_started"),
     )
 
 

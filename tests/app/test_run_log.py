@@ -183,7 +183,10 @@ def test_runs_of_dead_processes_become_interrupted(log):
     just_created = log.create_run({"steps": 10})
     long_created = log.create_run({"steps": 10})
     log.update_run(long_created, created_at=time.time() - 120)
-    assert runlog.mark_interrupted(log.db, lambda pid: pid == 111) == [dead, long_created]
+    assert runlog.mark_interrupted(log.db, lambda pid, started: pid == 111) == [
+        dead,
+        long_created,
+    ]
     statuses = {row["id"]: row["status"] for row in runlog.list_runs(log.db)}
     assert statuses == {
         alive: "running",
