@@ -27,7 +27,7 @@ import ipaddress
 import re
 from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
-from urllib.parse import parse_qs, urlsplit
+from urllib.parse import parse_qs, urlencode, urlsplit
 
 from starlette.datastructures import Headers
 from starlette.responses import JSONResponse, RedirectResponse
@@ -145,9 +145,10 @@ class Guard:
             )
         path = scope.get("path", "")
         if path == "/" and self.settings.token:
-            given = parse_qs(scope.get("query_string", b"").decode("latin-1")).get("token")
+            query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
+            given = query.pop("token", None)
             if given:
-                return self._login(given[0])
+                return self._login(given[0], urlencode(query, doseq=True))
         if scope["method"] not in SAFE_METHODS:
             problem = _cross_origin(headers, scope.get("scheme", "http"))
             if problem:
@@ -165,10 +166,11 @@ class Guard:
             return response
         return None
 
-    def _login(self, given: str) -> Any:
+    def _login(self, given: str, rest: str = "") -> Any:
+        """The token in the cookie, and on to the page without it (``/?run=5`` kept)."""
         if not _same(given, self.settings.token or ""):
             return _error(401, "wrong token")
-        response = RedirectResponse("/", status_code=303)
+        response = RedirectResponse(f"/?{rest}" if rest else "/", status_code=303)
         response.set_cookie(TOKEN_COOKIE, given, httponly=True, samesite="strict", path="/")
         return response
 

@@ -41,10 +41,11 @@ boolean or a string of digits."""
 
 
 def check_param_range(name: str, value: Any, default: Any) -> None:
-    """The API's range of a ``params`` value (README, "Security and reliability"): a number is
-    finite and at most 1e9 in size; one whose default is not negative may not be negative,
-    an integer whose default is positive is at least 1, and a fraction (a name with
-    probability, reliability, rate, epsilon, discount, agreement …) lies in [0, 1].
+    """The API's range of a ``params`` value (docs/design.md, *Security and reliability*): a
+    number is finite and at most 1e9 in size; one whose default is not negative may not be
+    negative, an integer whose default is positive is at least 1, and a fraction (a name with
+    probability, reliability, rate, epsilon, discount, agreement …) lies in [0, 1].  Memory
+    is judged per run, from all its parameters together (app/runs/memory.py).
     ``ValueError`` naming the parameter otherwise."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         return

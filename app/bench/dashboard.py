@@ -14,7 +14,7 @@ how fast the metrics endpoint answers on a long run.
    HTTP through uvicorn on a run with ``--long-steps`` steps logged (a real run, logged every
    ``--log-every`` steps), ``--requests`` times each: median and 95th percentile.
 
-    python app/bench/dashboard.py                      # the README's numbers
+    python app/bench/dashboard.py                      # docs/dashboard.md's numbers
     python app/bench/dashboard.py --steps 5000 --long-steps 20000 --requests 50   # quick
 """
 

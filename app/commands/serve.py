@@ -2,12 +2,16 @@
 
 Prints the dashboard's URL and the default run's (the dashboard draws its recorded 3D scene,
 through the same port); with ``QLAP_VIEW=1`` also the worker's own live viser view, once up.
-Ctrl-C stops the server and every run it started (each writes a final checkpoint).
+It runs in the foreground until Ctrl-C, which stops the server and every run it started (each
+writes a final checkpoint).
 
-Safe by default (README, "Security and reliability"): only loopback host names are accepted in
-``Host`` unless ``--allow-host`` adds others; ``--token`` (or ``QLAP_TOKEN``) makes every API
-request need it.  Binding an address that is not loopback without a token makes one up and
-prints it (``--no-token`` serves without, with a warning).
+Safe by default (docs/design.md, *Security and reliability*): only loopback host names are
+accepted in ``Host`` unless ``--allow-host`` adds others; a token makes every API request need
+it: give it as ``$QLAP_TOKEN`` or ``--token-file PATH`` (``--token`` works too, but other users
+of the machine can read a command line with ``ps``).  Binding an address that is not loopback
+without a token makes one up and prints it (``--no-token`` serves without, with a warning);
+binding every address (``0.0.0.0``) also accepts this machine's host names and addresses, and
+the printed URL uses its address, so it works as printed.
 """
 
 from __future__ import annotations
@@ -40,8 +44,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--token",
         default=None,
-        help="secret every API request must carry (default $QLAP_TOKEN; made "
-        "up when --host is not loopback)",
+        help="secret every API request must carry (default $QLAP_TOKEN; made up when --host "
+        "is not loopback); other users can read it with ps: prefer $QLAP_TOKEN or --token-file",
+    )
+    parser.add_argument(
+        "--token-file",
+        default=None,
+        metavar="PATH",
+        help="read the token from this file's first line (kept out of the command line)",
     )
     parser.add_argument(
         "--no-token",
@@ -100,15 +110,21 @@ def run(args: argparse.Namespace) -> int:
 
 def secure(settings, args: argparse.Namespace):
     """The settings with the token and allowed hosts of the command line; a non-loopback
-    ``--host`` without a token gets a made-up one (printed) unless ``--no-token``."""
+    ``--host`` without a token gets a made-up one (printed) unless ``--no-token``.  Sets
+    ``args.url_host``, the host the printed URLs name (one the server accepts)."""
     from app.api.guard import is_loopback
 
-    token = args.token or settings.token
+    token = args.token or _token_file(getattr(args, "token_file", None)) or settings.token
     if args.no_token and token:
         raise CommandError("give --token or --no-token, not both")
     hosts = list(settings.allowed_hosts) + list(args.allow_host)
     wildcard = args.host in ("0.0.0.0", "::", "")
-    if not wildcard and not is_loopback(args.host):
+    args.url_host = args.host
+    if wildcard:
+        names, addresses = machine_names()
+        hosts += [n for n in names + addresses if n not in hosts]
+        args.url_host = (addresses or names or ["127.0.0.1"])[0]
+    elif not is_loopback(args.host):
         hosts.append(args.host.lower())
     if not is_loopback(args.host):
         if args.no_token:
@@ -122,18 +138,72 @@ def secure(settings, args: argparse.Namespace):
             token = secrets.token_urlsafe(24)
             print(
                 f"qlap serve: {args.host} is not a loopback address, so the API needs a "
-                "token; made one up (give your own with --token or QLAP_TOKEN)",
+                "token; made one up (give your own with QLAP_TOKEN or --token-file)",
                 file=sys.stderr,
                 flush=True,
             )
-        if wildcard and not hosts:
+        if wildcard:
             print(
-                "qlap serve: only loopback names are accepted in Host; add the names this "
-                "machine is reached by with --allow-host NAME",
+                f"qlap serve: accepting this machine's names and addresses in Host "
+                f"({', '.join(h for h in hosts if h not in args.allow_host) or 'none found'}); "
+                "add others with --allow-host NAME",
                 file=sys.stderr,
                 flush=True,
             )
     return dataclasses.replace(settings, token=token or None, allowed_hosts=tuple(hosts))
+
+
+def _token_file(path: str | None) -> str | None:
+    if path is None:
+        return None
+    try:
+        with open(path, encoding="utf-8") as handle:
+            token = handle.readline().strip()
+    except OSError as error:
+        raise CommandError(f"cannot read --token-file {path}: {error.strerror}") from None
+    if not token:
+        raise CommandError(f"--token-file {path} is empty")
+    return token
+
+
+def machine_names() -> tuple[list[str], list[str]]:
+    """This machine's host names and its addresses (not loopback; IPv4 first, the one of
+    the default route leading), as clients on the network may name it."""
+    import ipaddress
+
+    names = []
+    for name in (socket.gethostname(), socket.getfqdn()):
+        name = name.lower().rstrip(".")
+        if name and name not in names and name != "localhost":
+            names.append(name)
+    found = []
+    try:  # the address of the default route (no packet is sent)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.connect(("10.255.255.255", 1))
+            found.append(probe.getsockname()[0])
+    except OSError:
+        pass
+    for name in names:
+        try:
+            found += [info[4][0] for info in socket.getaddrinfo(name, None)]
+        except OSError:
+            pass
+    addresses = []
+    for text in found:
+        try:
+            address = ipaddress.ip_address(text.split("%", 1)[0])
+        except ValueError:
+            continue
+        if not (address.is_loopback or address.is_unspecified or address.is_link_local):
+            if str(address) not in addresses:
+                addresses.append(str(address))
+    addresses.sort(key=lambda a: ":" in a)
+    return names, addresses
+
+
+def url_host(host: str) -> str:
+    """A host as a URL names it: an IPv6 address in brackets."""
+    return f"[{host}]" if ":" in host else host
 
 
 def _make_server(config):
@@ -167,7 +237,8 @@ def _announce(server, app, args: argparse.Namespace) -> None:
             return
         time.sleep(0.05)
     query = f"?token={args.token}" if args.token else ""
-    print(f"QLAP dashboard: http://{args.host}:{args.port}/{query}", flush=True)
+    base = f"http://{url_host(getattr(args, 'url_host', args.host))}:{args.port}"
+    print(f"QLAP dashboard: {base}/{query}", flush=True)
     if args.no_run:
         return
     from app import db as runlog
@@ -177,8 +248,7 @@ def _announce(server, app, args: argparse.Namespace) -> None:
     print(f"run {run_id} started (seed {args.seed}, {args.steps} steps)", flush=True)
     separator = "&" if query else "?"
     print(
-        f"watch run {run_id} (charts, 3D timeline): "
-        f"http://{args.host}:{args.port}/{query}{separator}run={run_id}",
+        f"watch run {run_id} (charts, 3D timeline): {base}/{query}{separator}run={run_id}",
         flush=True,
     )
     if not app.state.settings.view:

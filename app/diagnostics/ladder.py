@@ -1,9 +1,10 @@
 """The chain to ``qa(bang, 1)``, link by link: what the world did beside what the agent learned.
 
-The skills that knock the block off the table form a chain (README, *The ladder*): the motors
-move the hand; the hand reaches a side of the block (contact landmarks on ``x_rl``, ``x_lr`` and
-both ends of the ``y_tb`` overlap band); the hand pushes the block (it starts moving toward an
-edge); the moving block crosses an edge; it falls (``z_f'→−``); it hits the floor (``bang``).
+The skills that knock the block off the table form a chain (docs/results.md, *Why the task is
+not learned*): the motors move the hand; the hand reaches a side of the block (contact
+landmarks on ``x_rl``, ``x_lr`` and both ends of the ``y_tb`` overlap band); the hand pushes
+the block (it starts moving toward an edge); the moving block crosses an edge; it falls
+(``z_f'→−``); it hits the floor (``bang``).
 
 For each link :func:`ladder` reads two things from a saved agent:
 

@@ -99,3 +99,47 @@ def test_serve_rejects_a_bad_step_budget(tmp_path, capsys):
 
     assert main(["serve", "--steps", "0", "--db", str(tmp_path / "q.db")]) == 2
     assert capsys.readouterr().err == "qlap serve: error: --steps must be at least 1, not 0\n"
+
+
+def test_the_url_printed_for_every_address_works_as_printed(tmp_path):
+    """``qlap serve --host 0.0.0.0`` prints a URL naming this machine (its address), with
+    the token it made up; opened as printed it logs in and serves the dashboard and the
+    API, also by the machine's host name."""
+    import http.cookiejar
+    import re
+
+    from app.commands.serve import machine_names
+
+    port = free_port()
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    env.pop("QLAP_TOKEN", None)
+    server = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "serve", "--host", "0.0.0.0", "--port", str(port)]
+        + ["--db", str(tmp_path / "qlap.db"), "--no-run"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
+    try:
+        lines = read_lines_until(server, "QLAP dashboard:", timeout=120)
+        url = re.search(r"QLAP dashboard: (\S+)", "".join(lines)).group(1)
+        names, addresses = machine_names()
+        host = (addresses or names)[0]
+        assert re.fullmatch(rf"http://{re.escape(host)}:{port}/\?token=[\w-]{{30,}}", url)
+        cookies = http.cookiejar.CookieJar()
+        browser = urllib.request.build_opener(urllib.request.HTTPCookieProcessor(cookies))
+        with browser.open(url, timeout=30) as page:  # 303 to / with the cookie, then the page
+            assert page.status == 200
+            assert "QLAP" in page.read().decode()
+        with browser.open(f"http://{host}:{port}/api/runs", timeout=30) as api:
+            assert (api.status, api.read()) == (200, b"[]")
+        for name in names:
+            request = urllib.request.Request(f"http://{host}:{port}/api/health")
+            request.add_header("Host", f"{name}:{port}")
+            with browser.open(request, timeout=30) as health:
+                assert health.status == 200
+    finally:
+        os.killpg(server.pid, signal.SIGINT)
+        server.wait(60)

@@ -214,22 +214,53 @@ def test_the_token_guards_the_api_and_the_dashboard_gets_it_as_a_cookie(guarded)
 
 
 def test_serve_makes_up_a_token_for_a_non_loopback_address(capsys):
-    from app.commands.serve import secure
+    from app.commands.serve import machine_names, secure
     from app.settings import Settings
 
     def args(host, **extra):
         values = {"host": host, "token": None, "no_token": False, "allow_host": []}
         return argparse.Namespace(**{**values, **extra})
 
+    names, addresses = machine_names()
     local = secure(Settings(), args("127.0.0.1"))
     assert (local.token, local.allowed_hosts) == (None, ())
-    wide = secure(Settings(), args("0.0.0.0", allow_host=["lab.example"]))
-    assert len(wide.token) >= 30 and wide.allowed_hosts == ("lab.example",)
-    assert "is not a loopback address, so the API needs a token" in capsys.readouterr().err
-    given = secure(Settings(), args("192.168.1.20", token="mine"))
+    wide_args = args("0.0.0.0", allow_host=["lab.example"])
+    wide = secure(Settings(), wide_args)
+    assert len(wide.token) >= 30
+    assert wide.allowed_hosts == ("lab.example", *names, *addresses)
+    assert wide_args.url_host == (addresses or names)[0]  # the printed URL names the machine
+    err = capsys.readouterr().err
+    assert "is not a loopback address, so the API needs a token" in err
+    assert "accepting this machine's names and addresses in Host" in err
+    given_args = args("192.168.1.20", token="mine")
+    given = secure(Settings(), given_args)
     assert (given.token, given.allowed_hosts) == ("mine", ("192.168.1.20",))
+    assert given_args.url_host == "192.168.1.20"
     bare = secure(Settings(), args("0.0.0.0", no_token=True))
     assert bare.token is None
-    err = capsys.readouterr().err
-    assert err.startswith("WARNING: serving 0.0.0.0 with no token")
-    assert "add the names this machine is reached by with --allow-host NAME" in err
+    assert capsys.readouterr().err.startswith("WARNING: serving 0.0.0.0 with no token")
+
+
+def test_the_token_may_come_from_a_file_or_the_environment(tmp_path, capsys):
+    from app.cli import CommandError
+    from app.commands.serve import secure
+    from app.settings import Settings
+
+    def args(**extra):
+        values = {"host": "127.0.0.1", "token": None, "no_token": False, "allow_host": []}
+        return argparse.Namespace(**{**values, **extra})
+
+    secret = tmp_path / "token"
+    secret.write_text("from-a-file\nignored\n")
+    assert secure(Settings(), args(token_file=str(secret))).token == "from-a-file"
+    assert secure(Settings(token="from-env"), args()).token == "from-env"
+    (tmp_path / "empty").write_text("\n")
+    with pytest.raises(CommandError, match="is empty"):
+        secure(Settings(), args(token_file=str(tmp_path / "empty")))
+    with pytest.raises(CommandError, match="cannot read --token-file"):
+        secure(Settings(), args(token_file=str(tmp_path / "missing")))
+
+
+def test_the_login_keeps_the_rest_of_the_address(guarded):
+    login = guarded(token="s3cret").get("/?token=s3cret&run=5", follow_redirects=False)
+    assert (login.status_code, login.headers["location"]) == (303, "/?run=5")
