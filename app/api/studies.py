@@ -84,8 +84,9 @@ class StudyCreate(BaseModel):
         min_length=1,
         max_length=1000,
         pattern=r"^(/[^/\x00-\x1f]|(s3|gs|gcs|az|abfs|abfss)://)[^\x00-\x1f]*$",
-        description="the agents' checkpoint store: an existing absolute folder every node "
-        "sees, or an s3://, gs:// or az:// URL (default: the server's checkpoint folder)",
+        description="the agents' checkpoint store: an absolute folder under the server's data "
+        "folder (QLAP_DATA; made if missing), or an s3://, gs:// or az:// URL (default: the "
+        "server's checkpoint folder)",
     )
 
     @model_validator(mode="after")
@@ -94,9 +95,6 @@ class StudyCreate(BaseModel):
             raise ValueError("backend ray needs the ray_address of a cluster to join")
         if self.ray_address is not None and self.backend != "ray":
             raise ValueError("ray_address needs backend ray")
-        if self.checkpoints and "://" not in self.checkpoints:
-            if not Path(self.checkpoints).is_dir():
-                raise ValueError(f"checkpoints: no folder {self.checkpoints!r}")
         return self
 
 
@@ -158,6 +156,8 @@ def create_study(body: StudyCreate, settings: SettingsDep, manager: Manager) -> 
     local = body.workers if body.backend == "process" else 1
     if local + manager.budget_used() > settings.max_runs:
         raise RunLimitReached(settings.max_runs, manager.budget_used(), local, True)
+    if body.checkpoints and "://" not in body.checkpoints:
+        _local_store(settings, body.checkpoints)
     try:
         config = experiment.StudyConfig(
             agents=body.agents,
@@ -180,6 +180,28 @@ def create_study(body: StudyCreate, settings: SettingsDep, manager: Manager) -> 
         record.id, local, lambda: start_process(settings, record.id, body.workers, options)
     )
     return _model(settings, record)
+
+
+LOCAL_STORE = (
+    "checkpoints: a folder for the agents' checkpoints must lie under the server's data folder "
+    "(QLAP_DATA), or be an s3://, gs:// or az:// URL"
+)
+
+
+def _local_store(settings: Settings, folder: str) -> None:
+    """A local checkpoint store must lie under the server's data folder (made if missing): 422
+    otherwise, with one message whatever is there, so the answer tells nothing of the
+    server's files (``qlap experiment --checkpoints`` takes any folder)."""
+    root = Path(os.path.realpath(settings.data_dir))
+    path = Path(os.path.realpath(folder))
+    if path != root and root not in path.parents:
+        raise HTTPException(422, LOCAL_STORE)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        raise HTTPException(422, LOCAL_STORE) from None
+    if not path.is_dir():
+        raise HTTPException(422, LOCAL_STORE)
 
 
 def _execution(body: StudyCreate) -> list[str]:

@@ -96,13 +96,32 @@ def test_stopping_a_finished_study_is_a_conflict(client, finished_study):
         ({"checkpoints": "http://example.com/x"}, "checkpoints"),
         ({"backend": "slurm"}, "backend"),
         ({"backend": "ray"}, "backend ray needs the ray_address"),
-        ({"checkpoints": "/no/such/folder/anywhere"}, "no folder"),
     ],
 )
 def test_how_a_study_runs_is_validated(client, fields, message):
     response = client.post("/api/studies", json={**TINY, **fields})
     assert response.status_code == 422
     assert message in response.text
+
+
+@pytest.mark.parametrize(
+    "folder", ["/no/such/folder/anywhere", "/etc", "/etc/ssl", "/tmp", "{data}/../elsewhere"]
+)
+def test_a_local_store_outside_the_data_folder_is_refused_saying_nothing_of_it(
+    client, app_settings, folder
+):
+    """Whether the folder exists or not, the answer is the same: it tells nothing of the
+    server's files."""
+    checkpoints = folder.format(data=app_settings.data_dir)
+    response = client.post("/api/studies", json={**TINY, "checkpoints": checkpoints})
+    assert (response.status_code, response.json()) == (
+        422,
+        {
+            "detail": "checkpoints: a folder for the agents' checkpoints must lie under the "
+            "server's data folder (QLAP_DATA), or be an s3://, gs:// or az:// URL"
+        },
+    )
+    assert client.get("/api/studies").json() == []
 
 
 def test_a_study_keeps_the_checkpoint_store_it_was_started_with(client, wait_for, tmp_path):
