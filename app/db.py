@@ -401,6 +401,17 @@ def delete_run(db: sqlite_utils.Database, run_id: int) -> None:
         db.execute("delete from runs where id = ?", [run_id])
 
 
+def end_active_run(db: sqlite_utils.Database, run_id: int, status: str, note: str) -> None:
+    """Give run ``run_id`` the end ``status`` and its reason, if it is still active."""
+    placeholders = ",".join("?" for _ in ACTIVE_STATUSES)
+    with db.atomic():
+        db.execute(
+            f"update runs set status = ?, error = ?, finished_at = ? where id = ? and "
+            f"status in ({placeholders})",
+            [status, note, time.time(), run_id, *ACTIVE_STATUSES],
+        )
+
+
 def mark_interrupted(
     db: sqlite_utils.Database,
     is_alive: Callable[[int, str | None], bool],

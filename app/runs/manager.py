@@ -307,7 +307,11 @@ class RunManager:
                 raise RunNotActive(run_id, run["status"])
             if worker is None:
                 if run["pid"] is not None and not owner_alive(run["pid"], run.get("pid_started")):
-                    self._write(lambda: self._end_row(run_id, "interrupted", OWNER_GONE))
+                    self._write(
+                        lambda: runlog.end_active_run(
+                            self.log.db, run_id, "interrupted", OWNER_GONE
+                        )
+                    )
                     return True
                 raise RunNotOwned(run_id, run["study_id"])
             first_request = not worker.stop_event.is_set()
@@ -347,19 +351,11 @@ class RunManager:
             if self._workers.get(worker.run_id) is worker and not worker.process.is_alive():
                 del self._workers[worker.run_id]
                 try:
-                    self._write(lambda: self._end_row(worker.run_id, "stopped", note))
+                    self._write(
+                        lambda: runlog.end_active_run(self.log.db, worker.run_id, "stopped", note)
+                    )
                 except DatabaseUnwritable:
                     self._unsettled[worker.run_id] = note
-
-    def _end_row(self, run_id: int, status: str, note: str) -> None:
-        """Give a still active row an end ``status`` and its reason."""
-        placeholders = ",".join("?" for _ in ACTIVE_STATUSES)
-        with self.log.db.atomic():
-            self.log.db.execute(
-                f"update runs set status = ?, error = ?, finished_at = ? where id = ? and "
-                f"status in ({placeholders})",
-                [status, note, time.time(), run_id, *ACTIVE_STATUSES],
-            )
 
     def set_pace(self, run_id: int, pace: float | None) -> None:
         """Cap a going run's steps per second (None: unlimited); its worker reads it within a

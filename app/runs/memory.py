@@ -43,6 +43,8 @@ CANDIDATE_ROW_BYTES = 16 * 8 * 2 * 4
 """One candidate-count row of a DBN: variables × values × (trials, successes), int32."""
 WINDOW_STEP_BYTES = 4 * 2**10
 """Per step of an open soon-window or trial wait: its occurrences and what followed them."""
+LEAD_OCCURRENCES = 2000
+"""Occurrences of one event in the history whose lead rows a learning step gathers at once."""
 ACTION_SLOTS = 1000
 """Actions whose IAC outcomes are kept, for the estimate."""
 SCENE_STEP_BYTES = 64
@@ -98,6 +100,13 @@ def terms(config: RunConfig, log_every: int = 500) -> list[Term]:
             "params.landmark_samples", MAX_DBNS * SAMPLE_ROW_BYTES * DBN_COPIES, p.landmark_samples
         ),
         # grow with the steps run
+        # an event landmark's candidate rows: this many rows before each occurrence (§5)
+        Term(
+            "params.event_landmark_lead",
+            LEAD_OCCURRENCES * 8 * 2,
+            p.event_landmark_lead + 1,
+            p.history_steps,
+        ),
         Term("params.max_context_size", MAX_DBNS * CANDIDATE_ROW_BYTES * 2, context_rows, steps),
         Term("params.soon_window", WINDOW_STEP_BYTES, p.soon_window, steps),
         Term("params.max_wait", WINDOW_STEP_BYTES, p.max_wait, steps),

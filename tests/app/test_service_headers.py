@@ -1,7 +1,8 @@
 """No other site can frame the dashboard (app/api/headers.py; docs/design.md, *Security and
 reliability*): every answer says ``X-Frame-Options: DENY`` and a Content-Security-Policy with
 ``frame-ancestors 'none'``, and in a real browser a page on another origin that frames the
-dashboard (iframe, object, embed, a sandboxed or nested frame) gets nothing of it.
+dashboard (iframe, object, embed, a sandboxed or nested frame, the 3D view's page) gets nothing
+of it.
 """
 
 from __future__ import annotations
@@ -107,6 +108,7 @@ def test_a_page_on_another_origin_that_frames_the_dashboard_gets_nothing(
         <iframe id="sandboxed" sandbox="allow-scripts allow-forms allow-same-origin"
                 src="{dashboard}/?run=1"></iframe>
         <iframe id="study" src="{dashboard}/static/study.html"></iframe>
+        <iframe id="viser" src="{dashboard}/viser/"></iframe>
         <iframe id="nested" srcdoc='<iframe src="{dashboard}/"></iframe>'></iframe>
         <object id="object" data="{dashboard}/" type="text/html"></object>
         <embed id="embed" src="{dashboard}/" type="text/html">
@@ -123,13 +125,17 @@ def test_a_page_on_another_origin_that_frames_the_dashboard_gets_nothing(
             )
             page.goto(framing)
             page.wait_for_selector("#loaded")
-            # every one of the six embeddings is tried, and refused, by the browser
-            wait_for(lambda: len(blocked) >= 6, timeout=60)
-            assert all("frame-ancestors 'none'" in text for text in blocked)
+            # every one of the seven embeddings is tried, and refused, by the browser (the
+            # 3D view's client may be framed by the dashboard's own origin only)
+            wait_for(lambda: len(blocked) >= 7, timeout=60)
+            assert all(
+                "frame-ancestors 'none'" in text or "frame-ancestors 'self'" in text
+                for text in blocked
+            )
             framed = [f for f in page.frames if f is not page.main_frame]
             refused = [f for f in framed if f.url != "about:srcdoc"]
-            # iframes (plain, sandboxed, the study page, nested) and the object: error pages
-            assert len(refused) >= 5
+            # iframes (plain, sandboxed, the study page, the 3D view, nested) and the object
+            assert len(refused) >= 6
             assert {f.url for f in refused} == {"chrome-error://chromewebdata/"}
             for frame in refused:
                 assert frame.evaluate("document.getElementById('runs')") is None

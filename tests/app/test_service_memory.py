@@ -79,6 +79,13 @@ def test_sizes_and_the_budget_setting():
     assert format_size(1.5 * GIB) == "1.5 GiB"
 
 
+def test_the_event_landmark_lead_at_its_largest_is_counted():
+    params = Params().with_overrides({"event_landmark_lead": 40_000})  # = history_steps
+    with pytest.raises(MemoryBudgetExceeded) as refused:
+        check_budget(RunConfig(params=params), GIB)
+    assert refused.value.field == "params.event_landmark_lead"
+
+
 def test_the_defaults_fit_a_small_budget():
     assert estimate(RunConfig()) < GIB
     assert check_budget(RunConfig(), GIB) == estimate(RunConfig())
