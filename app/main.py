@@ -92,7 +92,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # time); Starlette leaves event streams uncompressed
     app.add_middleware(GZipMiddleware, minimum_size=GZIP_MIN_BYTES, compresslevel=GZIP_LEVEL)
     app.add_middleware(Guard, settings=settings)
-    app.add_middleware(SecurityHeaders)  # outermost: the Guard's refusals carry them too
+    # outermost, outside even Starlette's error middleware: refusals and 500s carry them too
+    build_stack = app.build_middleware_stack
+    app.build_middleware_stack = lambda: SecurityHeaders(build_stack())
     _serve_files(app)
     _health(app)
     return app

@@ -51,6 +51,23 @@ def test_the_guards_refusals_forbid_framing_too(client):
     assert "frame-ancestors 'none'" in refused.headers["content-security-policy"]
 
 
+def test_a_500_forbids_framing_too(app_settings, monkeypatch):
+    from fastapi.testclient import TestClient
+
+    from app import db
+    from app.main import create_app
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(db, "list_runs", broken)
+    with TestClient(create_app(app_settings), raise_server_exceptions=False) as client:
+        response = client.get("/api/runs")
+    assert response.status_code == 500
+    assert response.headers["x-frame-options"] == "DENY"
+    assert response.headers["content-security-policy"] == DASHBOARD_POLICY
+
+
 def test_the_api_docs_page_may_load_its_cdn_but_not_be_framed(client):
     response = client.get("/docs")
     assert response.status_code == 200
