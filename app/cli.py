@@ -24,6 +24,7 @@ COMMANDS = (
     "serve",
     "experiment",
     "report",
+    "export",
     "bench",
 )
 

@@ -19,6 +19,7 @@ import asyncio
 import importlib
 import logging
 import sqlite3
+import sysconfig
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -47,8 +48,18 @@ from app.runs.manager import (
 )
 from app.settings import Settings
 
-STATIC_DIR = Path(__file__).resolve().parent / "static"
-"""The dashboard's files, package data of ``app`` (so a non-editable install serves them)."""
+
+def static_dir() -> Path:
+    """The dashboard's files: ``static/`` at the top of a checkout (or an editable install);
+    from a wheel, the copy it installs under the environment's data folder
+    (``share/qlap/static``, pyproject.toml's data-files)."""
+    checkout = Path(__file__).resolve().parents[1] / "static"
+    if (checkout / "index.html").is_file() and (checkout / "dashboard.js").is_file():
+        return checkout
+    return Path(sysconfig.get_paths()["data"]) / "share" / "qlap" / "static"
+
+
+STATIC_DIR = static_dir()
 GZIP_MIN_BYTES = 1000
 GZIP_LEVEL = 5
 PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"

@@ -6,9 +6,6 @@
 | ``QLAP_DATA`` | folder of ``QLAP_DB`` | checkpoints: ``checkpoints/<db name>/run-<id>/`` |
 | ``QLAP_MAX_RUNS`` | ``os.cpu_count()`` | most runs going at once (more → HTTP 429) |
 | ``QLAP_LOG_EVERY`` | ``500`` | steps between metrics rows |
-| ``QLAP_VIEW`` | ``0`` | ``1`` gives each worker its own live viser view on a port of its own
-  (the dashboard's 3D timeline needs none: it draws the recorded scene) |
-| ``QLAP_VIEW_FPS`` | ``30`` | most frames a second the 3D view sends, in wall time |
 | ``QLAP_STOP_TIMEOUT`` | ``60`` | seconds a stopping worker gets before it is terminated |
 | ``QLAP_MAX_STREAMS`` | ``32`` | most live-update streams open at once (more → HTTP 429) |
 | ``QLAP_TOKEN`` | none | when set, every ``/api`` request needs it (``Authorization:
@@ -66,11 +63,6 @@ class Settings:
     """Most runs going at once (``QLAP_MAX_RUNS``)."""
     log_every: int = 500
     """Steps between metrics rows (``QLAP_LOG_EVERY``)."""
-    view: bool = False
-    """Whether workers host their own live viser view on a port of their own (``QLAP_VIEW``);
-    the dashboard's 3D timeline draws the recorded scene through the app's port instead."""
-    view_fps: float = 30.0
-    """Most 3D frames a second, in wall time (``QLAP_VIEW_FPS``)."""
     stop_timeout: float = 60.0
     """Seconds a stopping worker gets before it is terminated (``QLAP_STOP_TIMEOUT``)."""
     max_streams: int = 32
@@ -118,8 +110,6 @@ class Settings:
             data_dir=Path(env.get("QLAP_DATA", str(db_path.parent))),
             max_runs=_positive_int(env, "QLAP_MAX_RUNS", os.cpu_count() or 1),
             log_every=_positive_int(env, "QLAP_LOG_EVERY", 500),
-            view=_flag(env, "QLAP_VIEW", False),
-            view_fps=float(_positive_int(env, "QLAP_VIEW_FPS", 30)),
             stop_timeout=float(_positive_int(env, "QLAP_STOP_TIMEOUT", 60)),
             max_streams=_positive_int(env, "QLAP_MAX_STREAMS", 32),
             token=env.get("QLAP_TOKEN") or None,
@@ -154,14 +144,3 @@ def _size(env: Mapping[str, str], name: str) -> int | None:
     if value < MIN_RUN_MEMORY:
         raise SettingsError(f"{name} must be at least 512M, not {text!r}")
     return value
-
-
-def _flag(env: Mapping[str, str], name: str, default: bool) -> bool:
-    text = env.get(name)
-    if text is None or text == "":
-        return default
-    if text.lower() in ("1", "true", "yes", "on"):
-        return True
-    if text.lower() in ("0", "false", "no", "off"):
-        return False
-    raise SettingsError(f"{name} must be 0 or 1, not {text!r}")

@@ -92,6 +92,9 @@ function draw() {
   const run = selectedRun();
   const rows = run ? state.data.get(run.id)?.metrics || [] : [];
   drawOverlay("chart-dbns", "DBNs", (m) => m.dbns, "DBNs");
+  if (rows.length && !document.body.dataset.firstChart) { // when the first chart had data
+    document.body.dataset.firstChart = String(Math.round(performance.now()));
+  }
   drawActions(rows);
   drawLandmarkCounts(rows);
   drawLandmarkLines();
@@ -269,13 +272,20 @@ function setUpCharts() {
     state.chosenAction = event.target.value;
     draw();
   });
-  document.getElementById("smoothing").addEventListener("input", (event) => {
+  const smoothing = document.getElementById("smoothing");
+  const logScale = document.getElementById("log-scale");
+  smoothing.value = String(state.smoothing); // as the address gave them
+  document.getElementById("smoothing-value").textContent = String(state.smoothing);
+  logScale.checked = state.logScale;
+  smoothing.addEventListener("input", (event) => {
     state.smoothing = Number(event.target.value);
     document.getElementById("smoothing-value").textContent = event.target.value;
+    writeAddress();
     draw();
   });
-  document.getElementById("log-scale").addEventListener("change", (event) => {
+  logScale.addEventListener("change", (event) => {
     state.logScale = event.target.checked;
+    writeAddress();
     draw();
   });
 }

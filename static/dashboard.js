@@ -1,10 +1,13 @@
 // The QLAP dashboard: polls the REST API once a second (GET .../metrics?since=STEP) and redraws
 // the charts (charts.js), the run table (runs.js), the learned structure (structure.js) and the
-// 3D timeline (scene.js). The selected run and the compare set live in the page's address
-// (?run=5&compare=3,4&zoom=0-20000), so a reload or a shared link shows the same.
+// 3D view (view.js: viser's client in a frame). Runs that have ended are fetched once, not
+// polled. The selected run, the compare set, the zoom, smoothing, log scale and the view's step
+// live in the page's address (?run=5&compare=3,4&zoom=0-20000&smooth=0.6&log=1&step=23000), so
+// a reload or a shared link shows the same.
 "use strict";
 
 const POLL_MS = 1000;
+const IDLE_POLL_MS = 5000;
 const ACTIVE = new Set(["created", "running", "stopping"]);
 // Only the columns the charts draw: a long run's rows are large (calls_total is left out).
 const METRIC_FIELDS = ["step", "dbns", "actions_open", "actions_full", "actions_closed",
@@ -58,6 +61,9 @@ function readAddress() {
   }
   const zoom = /^(-?\d+)-(-?\d+)$/.exec(query.get("zoom") || "");
   if (zoom) state.zoom = [Number(zoom[1]), Number(zoom[2])];
+  const smooth = Number(query.get("smooth"));
+  if (query.has("smooth") && smooth >= 0 && smooth <= 0.95) state.smoothing = smooth;
+  state.logScale = query.get("log") === "1";
 }
 
 function writeAddress() {
@@ -67,6 +73,9 @@ function writeAddress() {
   if (state.compare.size) query.set("compare", [...state.compare].sort((a, b) => a - b).join(","));
   else query.delete("compare");
   if (state.zoom) query.set("zoom", state.zoom.join("-")); else query.delete("zoom");
+  if (state.smoothing) query.set("smooth", String(state.smoothing)); else query.delete("smooth");
+  if (state.logScale) query.set("log", "1"); else query.delete("log");
+  if (state.selected !== view.runId && view.runId !== null) query.delete("step");
   const search = query.toString().replaceAll("%2C", ",");
   const next = search ? `?${search}` : location.pathname;
   if (`${location.search}` !== (search ? `?${search}` : "")) history.replaceState(null, "", next);
@@ -201,7 +210,8 @@ async function refresh() {
       drawSelected();
     }
     // each panel reports its own trouble: one failing must not stop the others
-    await Promise.all([sceneRefresh(selectedRun()).catch(noteError),
+    viewRefresh(selectedRun());
+    await Promise.all([
       structureRefresh(selectedRun()).catch((error) => {
         document.getElementById("structure-note").textContent = error.message;
       }), clearStaleLimit().catch(() => {})]);
@@ -223,11 +233,16 @@ function watchedIds() {
   return [...ids];
 }
 
+// A run that has ended is read once (everything it logged), then not again.
 async function fetchRunData(runId) {
   if (!state.data.has(runId)) {
-    state.data.set(runId, { metrics: [], evaluations: [], lastStep: -1, lastEvaluation: -1 });
+    state.data.set(runId, { metrics: [], evaluations: [], lastStep: -1, lastEvaluation: -1,
+      complete: false });
   }
   const entry = state.data.get(runId);
+  const run = state.runs.find((row) => row.id === runId);
+  const ended = run !== undefined && !ACTIVE.has(run.status);
+  if (entry.complete && ended) return false;
   const [metrics, evaluations] = await Promise.all([
     api(`/api/runs/${runId}/metrics?since=${entry.lastStep}&fields=${METRIC_FIELDS}`),
     api(`/api/runs/${runId}/evaluations?since=${entry.lastEvaluation}`),
@@ -240,6 +255,7 @@ async function fetchRunData(runId) {
     entry.evaluations.push(...evaluations);
     entry.lastEvaluation = evaluations[evaluations.length - 1].step;
   }
+  entry.complete = ended; // its status was read before these rows: they are all it logged
   return metrics.length > 0 || evaluations.length > 0;
 }
 
@@ -282,10 +298,13 @@ function drawSelected() {
   }
 }
 
+// Every second while a run goes; every IDLE_POLL_MS (for new runs) while none does.
 async function poll() {
   const started = performance.now();
   await refresh();
-  setTimeout(poll, Math.max(0, POLL_MS - (performance.now() - started)));
+  const going = state.runs.some((run) => ACTIVE.has(run.status));
+  const every = going ? POLL_MS : IDLE_POLL_MS;
+  setTimeout(poll, Math.max(0, every - (performance.now() - started)));
 }
 
 function startDashboard() {

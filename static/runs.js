@@ -43,7 +43,13 @@ function sortedRuns(runs) {
   });
 }
 
+// Rows are rebuilt only when what they show changed: a row under the pointer stays the same
+// element between polls (a click on it is never lost to a redraw).
 function renderRuns() {
+  const key = JSON.stringify([state.runs, state.selected, [...state.compare], table.filter,
+    table.sort, table.descending, table.studies]);
+  if (key === table.drawn) return;
+  table.drawn = key;
   const body = document.querySelector("#runs tbody");
   const shown = state.runs.filter((run) => matches(run, table.filter));
   const own = sortedRuns(shown.filter((run) => run.study_id == null));

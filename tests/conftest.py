@@ -80,7 +80,6 @@ def app_settings(tmp_path: Path):
         data_dir=tmp_path,
         max_runs=2,
         log_every=200,
-        view=False,
         stop_timeout=30.0,
         allowed_hosts=("testserver",),
     )

@@ -148,8 +148,8 @@ class Run(BaseModel):
     started_at: float | None = None
     finished_at: float | None = None
     pid: int | None = None
-    viser_port: int | None = None
-    viser_url: str | None = Field(None, description="the run's live 3D view, while it runs")
+    viser_port: int | None = Field(None, description="unused (logs of earlier versions)")
+    view_url: str = Field(description="the run's 3D view: viser's client on this server")
     step: int = 0
     steps: int | None = None
     error: str | None = None

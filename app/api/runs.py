@@ -22,15 +22,13 @@ Manager = Annotated[RunManager, Depends(get_manager)]
 
 
 def run_model(row: dict[str, Any], manager: RunManager | None = None) -> Run:
-    """A run row as the API shows it, with the 3D view's URL while it runs; a run whose worker
-    died but whose ``failed`` could not be written yet shows ``failed`` with the reason."""
+    """A run row as the API shows it, with its 3D view's address (on this server); a run whose
+    worker died but whose ``failed`` could not be written yet shows ``failed`` with the
+    reason."""
     reason = manager.unsettled(row["id"]) if manager is not None else None
     if reason is not None and row["status"] in ACTIVE_STATUSES:
         row = {**row, "status": "failed", "error": reason}
-    url = None
-    if row.get("viser_port") and row["status"] in ACTIVE_STATUSES:
-        url = f"http://127.0.0.1:{row['viser_port']}"
-    return Run(**row, viser_url=url)
+    return Run(**row, view_url=f"/viser/{row['id']}/")
 
 
 def run_config(body: RunCreate) -> RunConfig:

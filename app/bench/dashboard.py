@@ -1,27 +1,34 @@
-"""Benchmark of watching live (issue 5, "Speed"): what logging and the 3D view cost a run, and
-how fast the metrics endpoint answers on a long run.
+"""Benchmark of watching a run in a real browser (docs/dashboard.md, *Costs, measured*).
 
-1. Worker steps per second: the same run (seed, steps, no evaluation) three ways, in this one
-   process, alternating, ``--repeats`` times each: ``headless`` (``RunLoop.run`` alone),
-   ``logged`` (the worker, SQLite log every ``--log-every`` steps, no view), ``watched`` (the
-   worker with the log and the viser view at 30 frames/s, a websocket client connected and
-   reading every frame, as a browser tab would).
-   Reported per wall second and per CPU second of this process (all its threads, viser's
-   included): on a shared machine the wall rate swings with other people's load, the CPU rate
-   much less, and it is the cost the view and the log add.
-2. Latency of ``GET /api/runs/{id}/metrics`` (all rows; all rows with the dashboard's
-   ``fields``; ``?since=`` the last 10 rows, as each poll asks) over
-   HTTP through uvicorn on a run with ``--long-steps`` steps logged (a real run, logged every
-   ``--log-every`` steps), ``--requests`` times each: median and 95th percentile.
+Makes a real run of ``--long-steps`` steps (no evaluation), serves the app under uvicorn on a
+free loopback port and drives Debian's Chromium (Playwright) against it:
 
-    python app/bench/dashboard.py                      # docs/dashboard.md's numbers
-    python app/bench/dashboard.py --steps 5000 --long-steps 20000 --requests 50   # quick
+1. **Cold load** of ``/?run=ID``, ``--loads`` times, each in a fresh browser context (no cache):
+   first paint and first contentful paint (the browser's paint timing), the first chart drawn
+   with data (``document.body.dataset.firstChart``, set by charts.js), and the embedded 3D view
+   showing its first step (viser's panel, polled from here every 50 ms): milliseconds from
+   navigation start; median and worst.
+2. **Playback** in viser's client (``/viser/ID/``) at each speed of its menu: the steps per
+   second the panel's step really advanced over ``--play-seconds`` of wall time, beside the
+   speed asked, and what the view itself says it shows.
+3. **Follow live**: a run paced at ``--live-pace`` steps/s followed for ``--play-seconds``: how
+   far the shown step is behind the newest recorded step, in seconds of the run (median, worst),
+   sampled every 0.25 s; the record itself trails the worker by at most
+   :data:`app.runs.record.WRITE_EVERY`.
+4. The metrics endpoint's latency on the long run (all rows, the dashboard's fields, a tail).
+
+    qlap bench dashboard                                  # docs/dashboard.md's numbers
+    qlap bench dashboard --long-steps 20000 --loads 3     # quick
+
+Sleeping is right here (this measures time; tests never do).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
+import socket
 import statistics
 import tempfile
 import threading
@@ -30,140 +37,147 @@ from pathlib import Path
 
 import httpx
 import uvicorn
-import viser
-from websockets.sync.client import connect as ws_connect
 
-from app import db as runlog
 from app.db import RunLog
 from app.main import create_app
-from app.runs.loop import RunConfig, RunLoop
-from app.runs.view import free_port
+from app.runs.loop import RunConfig
+from app.runs.record import WRITE_EVERY
 from app.runs.worker import WorkerSpec, run_worker
 from app.settings import Settings
 
-
-def headless(config: RunConfig) -> dict:
-    """Steps per second of the bare run loop, per wall second and per CPU second."""
-    cpu = time.process_time()
-    loop = RunLoop(config)
-    try:
-        started = time.perf_counter()
-        loop.run()
-        wall = time.perf_counter() - started
-    finally:
-        loop.close()
-    return {
-        "steps_per_second": config.steps / wall,
-        "steps_per_cpu_second": config.steps / (time.process_time() - cpu),
-    }
+CHROMIUM = "/usr/bin/chromium"
+BROWSER_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking"]
+SPEEDS = ("1× (real time, 20 steps/s)", "10× (200 steps/s)", "100× (2 000 steps/s)")
 
 
-def worker(config: RunConfig, folder: Path, log_every: int, view: bool) -> dict:
-    """Steps per second of the worker (log, and the view with a connected client if ``view``)."""
-    path = folder / f"bench-{time.monotonic_ns()}.db"
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+def long_run(path: Path, steps: int, log_every: int) -> tuple[int, float]:
+    config = RunConfig(steps=steps, evaluate_every=None, checkpoint_every=None)
     log = RunLog(path)
-    run_id = log.create_run(config.to_dict())
-    log.close()
-    client = _ViewClient(path, run_id) if view else None
-    spec = WorkerSpec(run_id, str(path), config, log_every=log_every, view=view, view_fps=30.0)
-    cpu = time.process_time()
-    status = run_worker(spec)
-    cpu = time.process_time() - cpu
-    database = runlog.connect(path, readonly=True)
-    row = runlog.get_run(database, run_id)
-    database.close()
-    frames = client.stop() if client else 0
-    assert status == "finished", row["error"]
-    seconds = row["finished_at"] - row["started_at"]
-    return {
-        "steps_per_second": config.steps / seconds,
-        "steps_per_cpu_second": config.steps / cpu,
-        "view_messages": frames,
-        "view_messages_per_second": frames / seconds if view else None,
-    }
-
-
-class _ViewClient:
-    """A websocket client of the worker's viser server that reads every message it is sent."""
-
-    def __init__(self, path: Path, run_id: int):
-        self.messages = 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, args=(path, run_id), daemon=True)
-        self._thread.start()
-
-    def _run(self, path: Path, run_id: int) -> None:
-        port = None
-        while port is None and not self._stop.is_set():
-            database = runlog.connect(path, readonly=True)
-            port = runlog.get_run(database, run_id)["viser_port"]
-            database.close()
-            time.sleep(0.01)
-        if port is None:
-            return
-        with ws_connect(
-            f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"]
-        ) as socket:
-            while not self._stop.is_set():
-                try:
-                    socket.recv(timeout=0.2)
-                    self.messages += 1
-                except TimeoutError:
-                    continue
-                except Exception:
-                    return
-
-    def stop(self) -> int:
-        self._stop.set()
-        self._thread.join(5)
-        return self.messages
-
-
-def metrics_latency(folder: Path, long_steps: int, log_every: int, requests: int) -> dict:
-    """Percentiles of the metrics endpoint over HTTP on a real run of ``long_steps`` steps."""
-    path = folder / "long.db"
-    config = RunConfig(steps=long_steps, evaluate_every=None, checkpoint_every=None)
-    log = RunLog(path)
-    run_id = log.create_run(config.to_dict())
+    run_id = log.create_run(config.to_dict(), name=f"bench {steps}")
     log.close()
     started = time.perf_counter()
-    assert (
-        run_worker(WorkerSpec(run_id, str(path), config, log_every=log_every, view=False))
-        == "finished"
-    )
-    run_seconds = time.perf_counter() - started
-    settings = Settings(db_path=path, data_dir=folder, view=False)
-    port = free_port()
-    server = uvicorn.Server(
-        uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning")
-    )
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    while not server.started:
-        time.sleep(0.05)
+    assert run_worker(WorkerSpec(run_id, str(path), config, log_every=log_every)) == "finished"
+    return run_id, time.perf_counter() - started
+
+
+def shown_step(frame) -> int | None:
+    found = re.search(r"^step ([\d,]+)$", frame.locator("body").inner_text(), re.M)
+    return int(found.group(1).replace(",", "")) if found else None
+
+
+def until(condition, timeout: float = 120.0, every: float = 0.05):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(every)
+    raise TimeoutError("condition not met")
+
+
+def cold_loads(browser, base: str, run_id: int, loads: int) -> dict:
+    rows = []
+    for _ in range(loads):
+        context = browser.new_context(viewport={"width": 1366, "height": 768})
+        page = context.new_page()
+        started = time.perf_counter()
+        page.goto(f"{base}/?run={run_id}", wait_until="commit")
+        view = page.frame_locator("#view-frame")
+        until(lambda view=view: shown_step(view) is not None)
+        view_ms = (time.perf_counter() - started) * 1000
+        until(lambda page=page: page.evaluate("document.body.dataset.firstChart || ''"))
+        paints = page.evaluate(
+            "Object.fromEntries(performance.getEntriesByType('paint')"
+            ".map(e => [e.name, e.startTime]))"
+        )
+        rows.append(
+            {
+                "first_paint_ms": paints.get("first-paint"),
+                "first_contentful_paint_ms": paints.get("first-contentful-paint"),
+                "first_chart_ms": float(page.evaluate("document.body.dataset.firstChart")),
+                "view_first_step_ms": view_ms,
+            }
+        )
+        print(json.dumps(rows[-1]), flush=True)
+        context.close()
+    return {key: _spread([row[key] for row in rows]) for key in rows[0]} | {"loads": rows}
+
+
+def playback(browser, base: str, run_id: int, seconds: float) -> list[dict]:
+    page = browser.new_page(viewport={"width": 1366, "height": 768})
+    page.goto(f"{base}/viser/{run_id}/0/")
+    until(lambda: shown_step(page) == 0)
+    results = []
+    for speed in SPEEDS:
+        page.get_by_label("speed", exact=True).click()
+        page.get_by_role("option", name=speed, exact=True).click()
+        start_step = shown_step(page)
+        page.get_by_role("button", name="▶ play").click()
+        until(lambda start_step=start_step: (shown_step(page) or 0) > start_step)
+        first, begun = shown_step(page), time.perf_counter()
+        time.sleep(seconds)
+        last, ended = shown_step(page), time.perf_counter()
+        said = re.search(r"showing ([\d,]+) steps/s \((\d+) frames/s\)", page.inner_text("body"))
+        page.get_by_role("button", name="❚❚ pause").click()
+        asked = float(re.search(r"([\d ]+) steps/s", speed).group(1).replace(" ", ""))
+        results.append(
+            {
+                "speed": speed,
+                "asked_steps_per_second": asked,
+                "shown_steps_per_second": (last - first) / (ended - begun),
+                "view_says_steps_per_second": int(said.group(1).replace(",", "")) if said else None,
+                "view_says_frames_per_second": int(said.group(2)) if said else None,
+            }
+        )
+        print(json.dumps(results[-1]), flush=True)
+        page.get_by_label("go to step", exact=True).fill("0")
+        page.get_by_role("button", name="go", exact=True).click()
+        until(lambda: shown_step(page) == 0)
+    page.close()
+    return results
+
+
+def follow_live(browser, base: str, api: httpx.Client, pace: float, seconds: float) -> dict:
+    run = api.post(
+        "/api/runs", json={"steps": 10_000_000, "evaluate_every": None, "pace": pace}
+    ).json()
+    page = browser.new_page(viewport={"width": 1366, "height": 768})
     try:
-        with httpx.Client(base_url=f"http://127.0.0.1:{port}") as client:
-            rows = client.get(f"/api/runs/{run_id}/metrics").json()
-            since = rows[-11]["step"] if len(rows) > 10 else -1
-            fields = (
-                "step,dbns,actions_open,actions_full,actions_closed,landmarks,calls,"
-                "bang_action,bang_calls,steps_per_second"
-            )
-            full = _timed(client, f"/api/runs/{run_id}/metrics", requests)
-            dashboard = _timed(client, f"/api/runs/{run_id}/metrics?fields={fields}", requests)
-            tail = _timed(client, f"/api/runs/{run_id}/metrics?since={since}", requests)
-            size = len(client.get(f"/api/runs/{run_id}/metrics").content)
+        page.goto(f"{base}/viser/{run['id']}/")
+        until(lambda: (shown_step(page) or 0) > 0)
+        lags = []
+        ended = time.monotonic() + seconds
+        while time.monotonic() < ended:
+            newest = api.get(f"/api/runs/{run['id']}/scene", params={"count": 1}).json()["last"]
+            shown = shown_step(page) or 0
+            lags.append(max(0, newest - shown) / pace)
+            time.sleep(0.25)
     finally:
-        server.should_exit = True
-        thread.join(10)
+        page.close()
+        api.post(f"/api/runs/{run['id']}/stop")
     return {
-        "steps_logged": long_steps,
+        "pace_steps_per_second": pace,
+        "behind_newest_recorded_seconds": _spread(lags),
+        "record_trails_worker_at_most_seconds": WRITE_EVERY,
+        "samples": len(lags),
+    }
+
+
+def metrics_latency(api: httpx.Client, run_id: int, requests: int) -> dict:
+    rows = api.get(f"/api/runs/{run_id}/metrics").json()
+    since = rows[-11]["step"] if len(rows) > 10 else -1
+    fields = "step,dbns,actions_open,actions_full,actions_closed,landmarks,calls,steps_per_second"
+    return {
         "rows": len(rows),
-        "response_bytes": size,
-        "run_seconds": run_seconds,
-        "all_rows_ms": full,
-        "all_rows_dashboard_fields_ms": dashboard,
-        "last_10_rows_ms": tail,
+        "all_rows_ms": _timed(api, f"/api/runs/{run_id}/metrics", requests),
+        "dashboard_fields_ms": _timed(api, f"/api/runs/{run_id}/metrics?fields={fields}", requests),
+        "last_10_rows_ms": _timed(api, f"/api/runs/{run_id}/metrics?since={since}", requests),
     }
 
 
@@ -171,58 +185,60 @@ def _timed(client: httpx.Client, url: str, requests: int) -> dict:
     times = []
     for _ in range(requests):
         started = time.perf_counter()
-        response = client.get(url)
+        assert client.get(url).status_code == 200
         times.append((time.perf_counter() - started) * 1000)
-        assert response.status_code == 200
-    times.sort()
-    return {
-        "median": statistics.median(times),
-        "p95": times[int(0.95 * (len(times) - 1))],
-        "max": times[-1],
-    }
+    return _spread(times)
+
+
+def _spread(values: list) -> dict:
+    values = sorted(v for v in values if v is not None)
+    if not values:
+        return {"median": None, "max": None}
+    return {"median": round(statistics.median(values), 3), "max": round(values[-1], 3)}
 
 
 def main(argv: list[str] | None = None) -> int:
+    from playwright.sync_api import sync_playwright
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=30_000)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--log-every", type=int, default=500)
     parser.add_argument("--long-steps", type=int, default=150_000)
-    parser.add_argument("--requests", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--skip-latency", action="store_true")
+    parser.add_argument("--log-every", type=int, default=500)
+    parser.add_argument("--loads", type=int, default=5)
+    parser.add_argument("--play-seconds", type=float, default=5.0)
+    parser.add_argument("--live-pace", type=float, default=200.0)
+    parser.add_argument("--requests", type=int, default=50)
     args = parser.parse_args(argv)
-    config = RunConfig(seed=args.seed, steps=args.steps, evaluate_every=None, checkpoint_every=None)
-    results: dict = {"steps": args.steps, "headless": [], "logged": [], "watched": []}
     with tempfile.TemporaryDirectory() as folder:
-        for _ in range(args.repeats):
-            results["headless"].append(headless(config))
-            results["logged"].append(worker(config, Path(folder), args.log_every, False))
-            results["watched"].append(worker(config, Path(folder), args.log_every, True))
-            print(json.dumps({k: v[-1] for k, v in results.items() if k != "steps"}), flush=True)
-        summary = _summary(results)
-        if not args.skip_latency:
-            summary["metrics_endpoint"] = metrics_latency(
-                Path(folder), args.long_steps, args.log_every, args.requests
-            )
+        path = Path(folder) / "bench.db"
+        run_id, run_seconds = long_run(path, args.long_steps, args.log_every)
+        print(json.dumps({"run_steps": args.long_steps, "run_seconds": run_seconds}), flush=True)
+        settings = Settings(db_path=path, data_dir=Path(folder), max_runs=2)
+        port = free_port()
+        server = uvicorn.Server(
+            uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning")
+        )
+        thread = threading.Thread(target=server.run, daemon=True)
+        thread.start()
+        until(lambda: server.started, 60)
+        base = f"http://127.0.0.1:{port}"
+        summary: dict = {"run_steps": args.long_steps, "run_seconds": round(run_seconds, 1)}
+        try:
+            with sync_playwright() as playwright, httpx.Client(base_url=base) as api:
+                browser = playwright.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+                try:
+                    summary["cold_load"] = cold_loads(browser, base, run_id, args.loads)
+                    summary["playback"] = playback(browser, base, run_id, args.play_seconds)
+                    summary["follow_live"] = follow_live(
+                        browser, base, api, args.live_pace, args.play_seconds * 2
+                    )
+                finally:
+                    browser.close()
+                summary["metrics_endpoint"] = metrics_latency(api, run_id, args.requests)
+        finally:
+            server.should_exit = True
+            thread.join(30)
     print(json.dumps(summary, indent=2))
     return 0
-
-
-def _summary(results: dict) -> dict:
-    summary: dict = {"steps": results["steps"]}
-    for measure in ("steps_per_second", "steps_per_cpu_second"):
-        base = statistics.median(r[measure] for r in results["headless"])
-        summary[f"headless_{measure}"] = base
-        for kind in ("logged", "watched"):
-            value = statistics.median(r[measure] for r in results[kind])
-            summary[f"{kind}_{measure}"] = value
-            summary[f"{kind}_vs_headless_percent_{measure}"] = 100 * (value / base - 1)
-    summary["view_messages_per_second"] = statistics.median(
-        r["view_messages_per_second"] for r in results["watched"]
-    )
-    summary["runs"] = results
-    return summary
 
 
 if __name__ == "__main__":

@@ -33,7 +33,7 @@ def timed_run(config: RunConfig, folder: Path, log_every: int, record: bool) -> 
     log = RunLog(path)
     run_id = log.create_run(config.to_dict())
     log.close()
-    spec = WorkerSpec(run_id, str(path), config, log_every=log_every, view=False, record=record)
+    spec = WorkerSpec(run_id, str(path), config, log_every=log_every, record=record)
     cpu = time.process_time()
     status = run_worker(spec)
     cpu = time.process_time() - cpu

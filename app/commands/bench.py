@@ -5,7 +5,7 @@ Targets:
   loop         the whole loop, world + agent: steps/s, memory, where the time goes
   model        QLAP's model layer alone on a recorded babbling trace
   trace        record that babbling trace
-  dashboard    what logging and the 3D view cost a run; latency of the metrics endpoint
+  dashboard    the dashboard in Chromium: cold load, 3D playback, follow live; metrics latency
   scene        what recording the scene every step costs a run (steps/s, bytes per 150 000 steps)
   study        a study's agents per minute: 1 and 2 workers, a 2-node Ray cluster
   fingerprint  one line of behaviour (DBNs, plans, motor-command hash) for refactor checks

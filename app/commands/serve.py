@@ -1,7 +1,7 @@
 """Serve the dashboard and the REST API (uvicorn on 127.0.0.1:8000), with one run going.
 
-Prints the dashboard's URL and the default run's (the dashboard draws its recorded 3D scene,
-through the same port); with ``QLAP_VIEW=1`` also the worker's own live viser view, once up.
+Prints the dashboard's URL and the default run's; the 3D view (viser's client, one viser server
+in this process bound to loopback) comes through the same port.
 It runs in the foreground until Ctrl-C, which stops the server and every run it started (each
 writes a final checkpoint).
 
@@ -25,9 +25,6 @@ import threading
 import time
 
 from app.cli import CommandError, load_settings
-
-VIEW_WAIT = 120.0
-"""Seconds to wait for the default run's worker to report its viser view's port (QLAP_VIEW=1)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -241,29 +238,12 @@ def _announce(server, app, args: argparse.Namespace) -> None:
     print(f"QLAP dashboard: {base}/{query}", flush=True)
     if args.no_run:
         return
-    from app import db as runlog
     from app.runs.loop import RunConfig
 
     run_id = app.state.manager.start(RunConfig(seed=args.seed, steps=args.steps), name="default")
     print(f"run {run_id} started (seed {args.seed}, {args.steps} steps)", flush=True)
     separator = "&" if query else "?"
     print(
-        f"watch run {run_id} (charts, 3D timeline): {base}/{query}{separator}run={run_id}",
+        f"watch run {run_id} (charts, 3D view): {base}/{query}{separator}run={run_id}",
         flush=True,
     )
-    if not app.state.settings.view:
-        return
-    deadline = time.monotonic() + VIEW_WAIT
-    while time.monotonic() < deadline and not server.should_exit:
-        database = runlog.connect(app.state.settings.db_path, readonly=True)
-        try:
-            run = runlog.get_run(database, run_id)
-        finally:
-            database.close()
-        if run["viser_port"]:
-            print(f"run {run_id} 3D view: http://127.0.0.1:{run['viser_port']}/", flush=True)
-            return
-        if run["status"] not in ("created", "running"):
-            print(f"run {run_id} ended: {run['status']} {run['error'] or ''}".strip(), flush=True)
-            return
-        time.sleep(0.2)

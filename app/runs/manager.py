@@ -208,8 +208,6 @@ class RunManager:
             config=config,
             checkpoint_dir=str(self.checkpoint_dir(run_id)),
             log_every=self.settings.log_every,
-            view=self.settings.view,
-            view_fps=self.settings.view_fps,
             parent_pid=os.getpid(),
             resume=resume,
             memory_limit=self.settings.memory_budget,

@@ -7,9 +7,9 @@ stack *when they change*, into chunks of at most :data:`CHUNK_STEPS` steps.  Eac
 ``(count, FIELDS)`` float32 array, ``focus`` the zlib-compressed JSON list of ``[step,
 exploration action, plan stack]`` changes, the first at the chunk's first step, so a chunk is
 read alone.  A chunk ends at each log interval, when it is written, and, in a run capped to a
-pace, each second (a live run's record trails it by at most an interval or a second; each
-step is packed once); a resumed run writes new chunks from
-its checkpoint's step, and a reader takes the newest chunk that holds a step.
+pace, each half second (a live run's record trails it by at most an interval or half a
+second; each step is packed once); a resumed run writes new chunks from its checkpoint's
+step, and a reader takes the newest chunk that holds a step.
 
 :func:`read_scene` turns steps back into the JSON the dashboard's 3D view plays.
 """
@@ -34,9 +34,10 @@ BANG = 1
 """Flag: the block touches the floor at this step."""
 NEW_BLOCK = 2
 """Flag: a new block was placed at this step (a replacement or a reset)."""
-WRITE_EVERY = 1.0
+WRITE_EVERY = 0.5
 """Seconds of wall time after which :meth:`SceneRecorder.due` says to write (a paced run logs
-an interval only every 25 s at real time; its record should trail by a second)."""
+an interval only every 25 s at real time; its record should trail it by half a second, so the
+3D view can follow it live within a second)."""
 MAX_READ = 5000
 """Most steps one :func:`read_scene` answers."""
 LEVEL = 6

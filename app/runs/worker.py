@@ -5,8 +5,9 @@
 loop, and writes the log through :class:`app.db.RunLog`.  It exits when the stop event is set
 (status ``stopped``, after a final checkpoint and a flush), when the step budget is spent
 (``finished``), or when its parent dies (``interrupted``); an exception marks the run
-``failed`` with the error text.  Logging happens every ``log_every`` steps in one transaction
-and the 3D view sends a frame only when one is due, so neither slows learning.
+``failed`` with the error text.  Logging happens every ``log_every`` steps in one transaction,
+so it does not slow learning.  Workers need no viser: the 3D view reads the recorded scene in
+the serving process (app/view/).
 """
 
 from __future__ import annotations
@@ -39,15 +40,13 @@ STRUCTURE_SHARE = 0.01
 
 @dataclass(frozen=True)
 class WorkerSpec:
-    """What a worker needs: the run's id and config, where to log and checkpoint, the view."""
+    """What a worker needs: the run's id and config, where to log and checkpoint."""
 
     run_id: int
     db_path: str
     config: RunConfig
     checkpoint_dir: str | None = None
     log_every: int = 500
-    view: bool = True
-    view_fps: float = 30.0
     parent_pid: int | None = None
     resume: bool = False
     """Continue from the newest checkpoint in ``checkpoint_dir`` (``POST .../resume``)."""
@@ -169,22 +168,21 @@ def run_worker(
     read-only database) the reason goes into ``reason`` (a shared byte array, when given) and
     the run manager writes it once it can.  ``phase`` (a shared byte, when given) is kept at
     :data:`STARTING`, :data:`STEPPING` or :data:`FINISHING`."""
-    log = loop = view = None
+    log = loop = None
     _set_phase(phase, STARTING)
     try:
         log = RunLog(spec.db_path)
         log.update_run(spec.run_id, pid=os.getpid())
         checkpoints = Path(spec.checkpoint_dir) if spec.checkpoint_dir else None
         loop = RunLoop(spec.config, checkpoint_dir=checkpoints, resume=spec.resume)
-        view = _open_view(spec, loop, log)
         log.set_status(spec.run_id, "running")
         _set_phase(phase, STEPPING)
-        status = _drive(spec, loop, view, log, Watch(stop_event, spec.parent_pid), phase)
+        status = _drive(spec, loop, log, Watch(stop_event, spec.parent_pid), phase)
         log.set_status(spec.run_id, status)
         return status
     except BaseException as error:  # a crash of any kind must reach the log
         if isinstance(error, MemoryError):
-            loop = view = None  # what it holds is freed before the failure is written
+            loop = None  # what it holds is freed before the failure is written
             text = memory_error_reason(error, spec.memory_limit)
         else:
             text = _describe(error)
@@ -196,7 +194,7 @@ def run_worker(
             return "failed"
         raise
     finally:
-        _close(view, loop, log)
+        _close(loop, log)
 
 
 def _record_failure(spec: WorkerSpec, log: RunLog | None, text: str, reason: Any) -> None:
@@ -218,24 +216,12 @@ def _put_reason(reason: Any, text: str) -> None:
     reason[len(data)] = 0
 
 
-def _open_view(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> Any:
-    if not spec.view:
-        return None
-    from app.runs.view import View
-
-    view = View(loop.world, fps=spec.view_fps)
-    log.update_run(spec.run_id, viser_port=view.port)
-    return view
-
-
 def _set_phase(phase: Any, value: int) -> None:
     if phase is not None:
         phase.value = value
 
 
-def _drive(
-    spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch, phase: Any = None
-) -> str:
+def _drive(spec: WorkerSpec, loop: RunLoop, log: RunLog, watch: Watch, phase: Any = None) -> str:
     scene = _scene_recorder(spec, loop, log)
     recorder = Recorder(log, spec.run_id, scene)
     pacer = Pacer(lambda: _pace(log, spec.run_id))
@@ -245,10 +231,8 @@ def _drive(
     def should_stop() -> bool:  # called before every step: the state after the last one
         if scene is not None:
             scene.capture(agent.t, world, agent)
-            if pacer.pace is not None and scene.due():  # a slow run: its record each second
+            if pacer.pace is not None and scene.due():  # a slow run: its record each half second
                 recorder.write_scene()
-        if view is not None and view.due():
-            view.update(loop.world, loop.reading, _focus(loop))
         pacer.wait()
         return watch()
 
@@ -343,23 +327,14 @@ def _final_progress(loop: RunLoop, recorder: Recorder) -> None:
         recorder.finish(loop)
 
 
-def _focus(loop: RunLoop) -> dict[str, Any]:
-    return {
-        "step": loop.t,
-        "exploration_action": loop.agent.exploration_action,
-        "plan_stack": loop.agent.plan_stack,
-    }
-
-
 def _describe(error: BaseException) -> str:
     """``Type: message`` (one line, at most 500 characters): what the API shows."""
     text = f"{type(error).__name__}: {error}".replace("\n", " ")
     return text if len(text) <= 500 else text[:497] + "..."
 
 
-def _close(view: Any, loop: Any, log: RunLog | None) -> None:
+def _close(loop: Any, log: RunLog | None) -> None:
     for closer in (
-        getattr(view, "close", None),
         getattr(loop, "close", None),
         getattr(log, "close", None),
     ):

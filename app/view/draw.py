@@ -29,8 +29,8 @@ BLOCK_EDGE_COLOUR = (230, 126, 34)
 LANDMARK_REACH = 8.0
 """Landmarks further than this from 0 are not drawn (they lie off the table)."""
 LANDMARK_OPACITY = 0.25
-CAMERA_POSITION = (15.0, -15.0, 17.0)
-CAMERA_LOOK_AT = (0.0, 1.5, 6.0)
+CAMERA_POSITION = (14.0, -7.0, 14.0)
+CAMERA_LOOK_AT = (0.0, 1.5, 6.5)
 
 
 def rgb(colour: str | Sequence[float]) -> tuple[int, int, int]:

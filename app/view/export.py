@@ -12,12 +12,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import viser
-
 from app.runs.scene_geometry import geometry
 from app.schema import connect
 from app.view.draw import Bodies, Frame, add_fixed
 from app.view.frames import RunRecord
+from app.view.server import loopback_server, stop_quietly
 from app.view.timeline import REAL_TIME, exploring_text
 
 DEFAULT_EVERY = 10
@@ -45,7 +44,7 @@ def export_viser(db_path: str | Path, run_id: int, every: int = DEFAULT_EVERY) -
         record = RunRecord(db, run_id)
         if record.first is None or record.last is None:
             raise NothingRecorded(f"run {run_id} has no recorded scene")
-        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+        server = loopback_server()
         shape = geometry()
         add_fixed(server.scene, shape)
         recording = server.get_scene_serializer()
@@ -74,5 +73,5 @@ def export_viser(db_path: str | Path, run_id: int, every: int = DEFAULT_EVERY) -
         return recording.serialize()
     finally:
         if server is not None:
-            server.stop()
+            stop_quietly(server)
         db.close()

@@ -44,7 +44,8 @@ class _Window:
         row = self.rows[index]
         at = bisect.bisect_right(self.focus_steps, step) - 1
         change = self.focus[at] if at >= 0 else [step, "none", []]
-        values = dict(zip(FIELDS, (float(v) for v in row), strict=True))
+        # rounded as GET /api/runs/{id}/scene rounds them, so both say the same numbers
+        values = dict(zip(FIELDS, (round(float(v), 4) for v in row), strict=True))
         values["flags"] = int(values["flags"])
         return Frame(step=step, exploration=change[1], stack=tuple(change[2]), **values)
 

@@ -5,8 +5,10 @@ bundle (WebAssembly, ``DecompressionStream``), runs it from ``blob:`` URLs and r
 WebGL, in workers made from ``blob:`` URLs.  So, for its path only:
 
 * ``script-src`` allows that one inline script by its SHA-256 (computed from the installed
-  client, so nothing else inline runs), ``'wasm-unsafe-eval'`` (WebAssembly compilation) and
-  ``blob:`` (the unpacked modules);
+  client) with ``'strict-dynamic'`` (the loader inserts the unpacked bundle as a script of its
+  own, whose hash is not known before it runs), ``'wasm-unsafe-eval'`` (WebAssembly
+  compilation), ``'unsafe-eval'`` (the WebAssembly module's JavaScript glue calls
+  ``Function(string)``: without it the page throws an uncaught EvalError on load) and ``blob:``;
 * ``worker-src`` allows ``blob:`` workers;
 * ``connect-src`` allows ``'self'`` (its websocket to this origin, and the ``.viser`` files it
   plays) and ``data:``/``blob:`` (it fetches its own embedded data);
@@ -51,7 +53,14 @@ def view_policy(base: dict[str, str]) -> dict[str, str]:
     """``base`` (the app's policy) with what viser's client needs, as above."""
     policy = dict(base)
     policy["script-src"] = " ".join(
-        ("'self'", *inline_script_hashes(), "'strict-dynamic'", "'wasm-unsafe-eval'", "blob:")
+        (
+            "'self'",
+            *inline_script_hashes(),
+            "'strict-dynamic'",
+            "'wasm-unsafe-eval'",
+            "'unsafe-eval'",
+            "blob:",
+        )
     )
     policy["worker-src"] = "'self' blob:"
     policy["connect-src"] = "'self' data: blob:"

@@ -10,6 +10,8 @@ the upstream URL's path (``/5`` or ``/5/23000``), which the timeline reads back.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import threading
 from pathlib import Path
@@ -26,12 +28,26 @@ LOOPBACK = "127.0.0.1"
 LOG = logging.getLogger("qlap.view")
 
 
+def loopback_server() -> viser.ViserServer:
+    """A viser server on a free loopback port, without its banner: that port is internal
+    (browsers come through the app's own), so printing it would only mislead."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        return viser.ViserServer(host=LOOPBACK, port=0, verbose=False)
+
+
+def stop_quietly(server: viser.ViserServer) -> None:
+    """Stop ``server`` without its "Server stopped" line."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        server.stop()
+
+
 def parse_target(path: str) -> tuple[int | None, int | None]:
     """``/5`` → run 5; ``/5/23000`` → run 5 at step 23 000; anything else → neither."""
     parts = [p for p in path.split("?", 1)[0].split("/") if p]
-    numbers = [int(p) for p in parts[:2] if p.isdigit()]
-    run = numbers[0] if numbers and numbers[0] > 0 else None
-    step = numbers[1] if run is not None and len(numbers) > 1 else None
+    if not parts or len(parts) > 2 or not all(p.isascii() and p.isdigit() for p in parts):
+        return None, None
+    run = int(parts[0]) or None
+    step = int(parts[1]) if run is not None and len(parts) == 2 else None
     return run, step
 
 
@@ -56,7 +72,7 @@ class SceneView:
             return int(self._server.get_port())
 
     def _start(self) -> viser.ViserServer:
-        server = viser.ViserServer(host=LOOPBACK, port=0, verbose=False)
+        server = loopback_server()
         shape = geometry()
         add_fixed(server.scene, shape)
 
@@ -86,7 +102,7 @@ class SceneView:
         for timeline in list(self.timelines.values()):
             timeline.close()
         if server is not None:
-            server.stop()
+            stop_quietly(server)
 
 
 def _request_path(server: viser.ViserServer, client: viser.ClientHandle) -> str:

@@ -106,9 +106,8 @@ class Timeline:
 
     def _build_gui(self) -> None:
         gui = self.client.gui
-        gui.configure_theme(
-            control_layout="fixed", control_width="medium", show_logo=False, show_share_button=False
-        )
+        gui.configure_theme(control_width="medium", show_logo=False, show_share_button=False)
+        gui.main_panel.dock_right()
         self.picker = gui.add_dropdown("run", ["(no runs yet)"], hint="the run to watch")
         self.status = gui.add_markdown("")
         self.slider = gui.add_slider("step", 0, 1, 1, 0, hint="drag to any recorded step")

@@ -39,7 +39,7 @@ def test_start_list_metrics_grow_stop_delete(client, wait_for):
     assert time.monotonic() - started < 2.0
     body = stopped.json()
     assert body["checkpoint"].endswith(f"step-{body['step']}")
-    assert body["viser_url"] is None
+    assert body["view_url"] == f"/viser/{body['id']}/"
 
     again = client.post(f"/api/runs/{run['id']}/stop")
     assert again.status_code == 409

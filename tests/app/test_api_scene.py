@@ -206,7 +206,8 @@ def test_static_files_are_gzipped_and_there_is_a_favicon(client):
     assert (icon.status_code, icon.headers["content-type"]) == (200, "image/svg+xml")
     page = client.get("/", headers={"Accept-Encoding": "gzip"})
     assert page.headers["content-encoding"] == "gzip"
-    assert '<script src="/static/scene.js"></script>' in page.text
+    assert '<script defer src="/static/view.js"></script>' in page.text
+    assert "<script src=" not in page.text  # every script deferred: the page paints at once
 
 
 def test_a_study_agent_s_pace_is_a_409(client, app_settings):

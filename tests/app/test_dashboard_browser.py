@@ -1,15 +1,17 @@
 """The dashboard in a real browser (Debian's Chromium driven by Playwright; no download).
 
-Two finished runs: the 3D timeline opens at the last step, scrubs, jumps and plays; the action
-view, the DBN table and the glossary; the selection and compare set survive a reload; delete
-asks first; every request goes to the one origin, no websocket at all.  A live run started
-from the form (transfer, parameters, pace) is followed live, re-paced and stopped.  Every wait
+Two finished runs: the 3D view (viser's client in a frame, tests/app/test_view_browser.py
+drives it) follows the selection; the action view, the DBN table and the glossary; the
+selection and compare set survive a reload; delete asks first; every request and websocket
+goes to the one origin.  A live run started from the form (transfer, parameters, pace) is
+followed live, re-paced and stopped.  Every wait
 is on a condition, never on time.  Screenshots go to ``out/tests/`` (git-ignored).
 """
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -50,7 +52,10 @@ def finished_runs(server: str, wait_for, *steps: int) -> list[int]:
 
 def watch_page(browser, server):
     """A page, with what it asked for and any error it met."""
-    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    # Playwright's wait_for_function compiles its condition with eval, which the page's
+    # Content-Security-Policy forbids: bypassed here only (tests/app/test_service_headers.py
+    # checks the policy; tests/app/test_view_browser.py runs under it)
+    page = browser.new_page(viewport={"width": 1400, "height": 900}, bypass_csp=True)
     seen = {"requests": [], "websockets": [], "errors": [], "failed": []}
     page.on("request", lambda request: seen["requests"].append(request.url))
     page.on("websocket", lambda socket: seen["websockets"].append(socket.url))
@@ -64,14 +69,10 @@ def watch_page(browser, server):
     return page, seen
 
 
-def shown_step(page) -> str:
-    return page.evaluate("document.getElementById('scene-view').dataset.step || ''")
-
-
-def scrub(page, step: int) -> None:
-    page.eval_on_selector(
-        "#scene-step", f"(el) => {{ el.value = '{step}'; el.dispatchEvent(new Event('input')); }}"
-    )
+def view_step(view) -> int | None:
+    """The step viser's panel shows (in the dashboard's frame ``view``)."""
+    found = re.search(r"^step ([\d,]+)$", view.locator("body").inner_text(), re.M)
+    return int(found.group(1).replace(",", "")) if found else None
 
 
 def _smoothed(values: list[float], weight: float) -> list[float]:
@@ -83,88 +84,34 @@ def _smoothed(values: list[float], weight: float) -> list[float]:
     return out
 
 
-def _expected_planes(landmarks: dict, scene: dict) -> int:
-    """The landmark planes the 3D view draws at the scene's step: hand-side planes where the
-    hand's side can be (its reach ± half its size), block-side ones within 8 of the edge."""
-    half = scene["length"][0] / 2
-    left, right, near = scene["x"][0] - half, scene["x"][0] + half, scene["y"][0] - 0.5
-    reach = {"x_rl": (-6.4, 6.4, left), "x_lr": (-6.4, 6.4, right), "y_tb": (-1.9, 5.9, near)}
-    count = 0
-    for name, values in landmarks.items():
-        for value in values:
-            if abs(value) > 8:
-                continue
-            if name in reach:
-                low, high, base = reach[name]
-                count += low <= base + value <= high
-            elif name in ("e_l", "e_r", "e_t"):
-                count += 1
-    return count
-
-
-def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_chromium, wait_for):
+def test_view_structure_reload_and_delete_on_finished_runs(server, launch_chromium, wait_for):
     from playwright.sync_api import sync_playwright
 
     SCREENSHOT_DIR.mkdir(parents=True, exist_ok=True)
     first, second = finished_runs(server, wait_for, 6000, 600)
     with httpx.Client(base_url=server) as api:
-        at_600 = api.get(f"/api/runs/{first}/scene", params={"start": 600, "count": 1}).json()
         dbns = api.get(f"/api/runs/{first}/dbns").json()["dbns"]
-        landmarks = api.get(f"/api/runs/{first}/landmarks").json()["landmarks"]
         metrics = api.get(f"/api/runs/{first}/metrics", params={"fields": "step,dbns"}).json()
-        at_end = api.get(f"/api/runs/{first}/scene", params={"start": 6000, "count": 1}).json()
     with sync_playwright() as playwright:
         browser = launch_chromium(playwright)
         try:
             page, seen = watch_page(browser, server)
             page.goto(server + "/")
             assert page.title() == "QLAP — a developing agent, live"
-            # the newest run is shown first, at its last step: never blank
+            # the newest run is shown first; the 3D view is viser's client for the selected run
             page.wait_for_function(
-                "document.getElementById('scene-view').dataset.step === '600'", timeout=LONG
+                f"document.getElementById('view-frame').getAttribute('src') === '/viser/{second}/'",
+                timeout=LONG,
             )
             page.click(f"#runs tbody tr[data-run-id='{first}'] td:nth-child(2)")
             page.wait_for_function(f"location.search === '?run={first}'", timeout=LONG)
             page.wait_for_function(
-                "document.getElementById('scene-view').dataset.step === '6000'", timeout=LONG
+                f"document.getElementById('view-frame').getAttribute('src') === '/viser/{first}/'",
+                timeout=LONG,
             )
-            assert page.evaluate("document.getElementById('scene-plot').data.length") == 3
-            # the agent's landmarks on the hand–block and block–edge variables, as planes
-            planes = _expected_planes(landmarks, at_end)
-            assert planes > 0
-            assert page.evaluate("document.getElementById('scene-view').dataset.planes") == str(
-                planes
-            )
-            # block, hand and the arm's two links: four boxes of eight corners
-            assert page.evaluate("document.getElementById('scene-plot').data[1].x.length") == 32
-            assert page.inner_text("#scene-note") == "recorded steps 0–6,000"
+            assert page.get_attribute("#view-export", "href") == f"/api/runs/{first}/export.viser"
+            page.frame_locator("#view-frame").locator("canvas").first.wait_for(timeout=LONG)
             page.screenshot(path=str(SCREENSHOT_DIR / "dashboard.png"))
-
-            scrub(page, 600)
-            page.wait_for_function(
-                "document.getElementById('scene-view').dataset.step === '600'", timeout=LONG
-            )
-            assert page.inner_text("#scene-text .scene-step") == "600"
-            assert page.inner_text("#scene-text .scene-exploring") == "motor babble"
-            hand_x = at_600["hand_x"][0]
-            assert float(page.evaluate("document.getElementById('scene-view').dataset.handX")) == (
-                hand_x
-            )
-            corner = page.evaluate("document.getElementById('scene-plot').data[1].x[8]")
-            assert corner == pytest.approx(hand_x - 0.4)  # the hand cube's first corner
-
-            page.fill("#scene-goto", "5000")
-            page.press("#scene-goto", "Enter")
-            page.wait_for_function(
-                "document.getElementById('scene-view').dataset.step === '5000'", timeout=LONG
-            )
-            page.select_option("#scene-speed", "20")  # real time: 50 s to the run's end
-            page.click("#scene-play")
-            page.wait_for_function(
-                "Number(document.getElementById('scene-view').dataset.step) > 5000", timeout=LONG
-            )
-            page.click("#scene-play")
-            assert page.inner_text("#scene-play") == "▶ play"
 
             # the action view: the hand's first skill, its plan from a DBN on the motor
             action = page.locator('#action-tree details[data-action="qa(h_x\', (0, +∞))"]')
@@ -208,6 +155,10 @@ def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_ch
             smoothed = page.evaluate("document.getElementById('chart-dbns').data[0].y")
             assert smoothed[0] == raw[0] and smoothed[-1] == pytest.approx(_smoothed(raw, 0.5)[-1])
             page.check("#log-scale")
+            page.wait_for_function(
+                f"location.search === '?run={first}&compare={second}&smooth=0.5&log=1'",
+                timeout=LONG,
+            )  # smoothing and log scale are in the address too
             for chart in ("chart-dbns", "chart-speed", "chart-actions"):
                 page.wait_for_function(
                     f"document.getElementById('{chart}').layout.yaxis.type === 'log'",
@@ -251,7 +202,7 @@ def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_ch
             page.wait_for_selector(f"#runs tbody tr[data-run-id='{second}']", state="detached")
             with httpx.Client(base_url=server) as api:
                 assert api.get(f"/api/runs/{second}").status_code == 404
-            page.wait_for_function(f"location.search === '?run={first}'", timeout=LONG)
+            page.wait_for_function(f"location.search === '?run={first}&smooth=0.5'", timeout=LONG)
 
             # why no model, and the chain to qa(bang, 1), from the final checkpoint
             page.fill("#pairs-consequent", "h_x'->+")
@@ -277,9 +228,18 @@ def test_timeline_structure_reload_and_delete_on_finished_runs(server, launch_ch
             assert seen["errors"] == []
             assert seen["failed"] == [f"422 /api/runs/{first}/pairs"]
             origin = server + "/"
-            elsewhere = [u for u in seen["requests"] if not u.startswith(origin)]
+            elsewhere = [
+                u
+                for u in seen["requests"]
+                if not u.startswith(origin) and not u.startswith(("data:", "blob:"))
+            ]
             assert elsewhere == [], "requests to another origin"
-            assert seen["websockets"] == []  # the 3D view needs no connection of its own
+            # the 3D view's websocket goes to the same origin (viser's client, proxied)
+            assert {urlsplit(u).path for u in seen["websockets"]} == {
+                f"/viser/{second}",
+                f"/viser/{first}",
+            }
+            assert all(u.startswith(server.replace("http", "ws")) for u in seen["websockets"])
         finally:
             browser.close()
 
@@ -316,16 +276,16 @@ def test_a_live_transfer_run_from_the_form_is_followed_repaced_and_stopped(
             assert run["pace"] == 2000.0
             page.wait_for_function("location.search === '?run=1'", timeout=LONG)
 
-            # a going run is followed live: the shown step moves on by itself
-            page.wait_for_function("document.getElementById('scene-follow').checked", timeout=LONG)
+            # a going run is followed live in the embedded viser view: its step moves on
             page.wait_for_function(
-                "Number(document.getElementById('scene-view').dataset.step) > 0", timeout=LONG
-            )
-            step = int(shown_step(page))
-            page.wait_for_function(
-                f"Number(document.getElementById('scene-view').dataset.step) > {step}",
+                "document.getElementById('view-frame').getAttribute('src') === '/viser/1/'",
                 timeout=LONG,
             )
+            view = page.frame_locator("#view-frame")
+            view.get_by_label("follow live", exact=True).wait_for(timeout=LONG)
+            wait_for(lambda: view.get_by_label("follow live", exact=True).is_checked(), 120, 0.25)
+            step = wait_for(lambda: view_step(view), timeout=120, every=0.25)
+            wait_for(lambda: (view_step(view) or 0) > step, timeout=120, every=0.25)
             # a zoom is every step chart's, survives redraws with new rows, and is in the address
             page.wait_for_function(
                 "document.getElementById('chart-dbns').data?.[0]?.x?.length >= 2", timeout=LONG

@@ -58,9 +58,7 @@ def test_a_paced_run_writes_its_record_each_second_between_log_intervals(tmp_pat
     log.update_run(run_id, pace=100.0)
     log.close()
     # no log interval for 1 000 000 steps (hours at this pace): only the record's own writes
-    spec = WorkerSpec(
-        run_id, str(path), config, log_every=1_000_000, view=False, parent_pid=os.getpid()
-    )
+    spec = WorkerSpec(run_id, str(path), config, log_every=1_000_000, parent_pid=os.getpid())
     process, stop_event, _ = start_worker(spec)
 
     def recorded():

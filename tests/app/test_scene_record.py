@@ -141,9 +141,7 @@ def test_a_finished_run_is_recorded_from_its_first_to_its_last_step(tmp_path):
     log = RunLog(path)
     run_id = log.create_run(config.to_dict())
     log.close()
-    assert run_worker(WorkerSpec(run_id, str(path), config, log_every=500, view=False)) == (
-        "finished"
-    )
+    assert run_worker(WorkerSpec(run_id, str(path), config, log_every=500)) == ("finished")
     database = runlog.connect(path, readonly=True)
     assert scene_range(database, run_id) == (0, 1200)
     scene = read_scene(database, run_id, start=1195, count=10)

@@ -59,11 +59,11 @@ def test_serve_prints_urls_and_ctrl_c_leaves_no_orphans_with_a_live_stream_open(
         start_new_session=True,
     )
     try:
-        lines = read_lines_until(server, "3D timeline", timeout=90)
+        lines = read_lines_until(server, "3D view", timeout=90)
         assert f"QLAP dashboard: http://127.0.0.1:{port}/\n" in lines
         assert (
-            f"watch run 1 (charts, 3D timeline): http://127.0.0.1:{port}/?run=1\n" in lines
-        )  # one port: no view of its own
+            f"watch run 1 (charts, 3D view): http://127.0.0.1:{port}/?run=1\n" in lines
+        )  # one port: the 3D view comes through it too
         stream = urllib.request.urlopen(f"http://127.0.0.1:{port}/api/runs/1/events", timeout=30)
         first_events = [stream.readline() for _ in range(4)]
         assert any(line.startswith(b"event: ") for line in first_events), first_events

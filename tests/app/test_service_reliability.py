@@ -152,7 +152,7 @@ def test_a_worker_that_cannot_log_its_failure_leaves_the_reason(tmp_path, monkey
     monkeypatch.setattr(worker, "RunLoop", Broken)
     monkeypatch.setattr(worker.RunLog, "set_status", no_status)
     reason = multiprocessing.get_context("spawn").Array("c", worker.REASON_BYTES, lock=False)
-    spec = worker.WorkerSpec(run_id, str(path), RunConfig(steps=10), view=False)
+    spec = worker.WorkerSpec(run_id, str(path), RunConfig(steps=10))
     assert worker.run_worker(spec, None, reason) == "failed"
     assert worker.failure_reason(reason) == (
         "OSError: [Errno 28] No space left on device; the log could not be written either: "

@@ -15,7 +15,7 @@ def test_defaults_without_environment():
     assert settings.db_path == Path("data/qlap.db")
     assert settings.data_dir == Path("data")
     assert settings.max_runs == (os.cpu_count() or 1)
-    assert (settings.log_every, settings.view, settings.view_fps) == (500, False, 30.0)
+    assert settings.log_every == 500
     assert settings.checkpoint_root == Path("data/checkpoints/qlap")
 
 
@@ -26,15 +26,12 @@ def test_every_variable_is_read():
             "QLAP_DATA": "/tmp/y",
             "QLAP_MAX_RUNS": "3",
             "QLAP_LOG_EVERY": "100",
-            "QLAP_VIEW": "1",
-            "QLAP_VIEW_FPS": "10",
             "QLAP_STOP_TIMEOUT": "4",
         }
     )
     assert settings.db_path == Path("/tmp/x/runs.db")
     assert settings.data_dir == Path("/tmp/y")
-    assert (settings.max_runs, settings.log_every, settings.view) == (3, 100, True)
-    assert (settings.view_fps, settings.stop_timeout) == (10.0, 4.0)
+    assert (settings.max_runs, settings.log_every, settings.stop_timeout) == (3, 100, 4.0)
 
 
 def test_checkpoints_go_beside_the_database_by_default():
@@ -49,7 +46,7 @@ def test_checkpoints_go_beside_the_database_by_default():
     [
         ("QLAP_MAX_RUNS", "many", "QLAP_MAX_RUNS must be a whole number, not 'many'"),
         ("QLAP_MAX_RUNS", "0", "QLAP_MAX_RUNS must be at least 1, not 0"),
-        ("QLAP_VIEW", "maybe", "QLAP_VIEW must be 0 or 1, not 'maybe'"),
+        ("QLAP_LOG_EVERY", "-3", "QLAP_LOG_EVERY must be at least 1, not -3"),
     ],
 )
 def test_bad_values_name_the_variable(name, value, message):
@@ -67,8 +64,6 @@ def test_every_variable_is_documented_in_the_module_and_the_design():
         "QLAP_DATA",
         "QLAP_MAX_RUNS",
         "QLAP_LOG_EVERY",
-        "QLAP_VIEW",
-        "QLAP_VIEW_FPS",
         "QLAP_STOP_TIMEOUT",
     ):
         assert f"``{name}``" in module.__doc__

@@ -47,7 +47,6 @@ def test_stop_event_ends_the_run_with_a_checkpoint_and_a_flushed_log(tmp_path, w
         LONG,
         checkpoint_dir=str(tmp_path / "ck"),
         log_every=1000,
-        view=True,
         parent_pid=os.getpid(),
     )
     process, stop_event, _ = start_worker(spec)
@@ -55,7 +54,7 @@ def test_stop_event_ends_the_run_with_a_checkpoint_and_a_flushed_log(tmp_path, w
     running = run_row(path, run_id)
     assert running["status"] == "running"
     assert running["pid"] == process.pid
-    assert running["viser_port"] > 0
+    assert running["viser_port"] is None  # workers host no viser (the 3D view is app/view/)
     started = time.monotonic()
     stop_event.set()
     process.join(10)
@@ -82,7 +81,6 @@ def test_step_budget_ends_the_run_finished(tmp_path):
             str(path),
             config,
             log_every=500,
-            view=False,
             checkpoint_dir=str(tmp_path / "ck"),
         )
     )
@@ -98,7 +96,7 @@ def test_a_crash_marks_the_run_failed_with_its_error(tmp_path):
     path = tmp_path / "qlap.db"
     config = RunConfig(steps=100, hidden=("nose",), evaluate_every=None)
     run_id = new_run(path, config)
-    process, _, _ = start_worker(WorkerSpec(run_id, str(path), config, view=False))
+    process, _, _ = start_worker(WorkerSpec(run_id, str(path), config))
     process.join(60)
     row = run_row(path, run_id)
     assert row["status"] == "failed"
@@ -129,7 +127,7 @@ def test_worker_exits_when_its_parent_dies(tmp_path, wait_for, evaluating):
         from app.runs.worker import WorkerSpec, start_worker
         if __name__ == "__main__":
             spec = WorkerSpec({run_id}, {str(path)!r}, RunConfig(steps=10_000_000,
-                              {evaluation}), view=False, parent_pid=os.getpid(),
+                              {evaluation}), parent_pid=os.getpid(),
                               checkpoint_dir={str(tmp_path / "ck")!r})
             process, _, _ = start_worker(spec)
             time.sleep(120)
@@ -156,9 +154,7 @@ def test_worker_exits_when_its_parent_dies(tmp_path, wait_for, evaluating):
 def test_reader_polling_while_a_worker_writes_sees_no_lock_errors(tmp_path, wait_for):
     path = tmp_path / "qlap.db"
     run_id = new_run(path)
-    process, stop_event, _ = start_worker(
-        WorkerSpec(run_id, str(path), LONG, log_every=50, view=False)
-    )
+    process, stop_event, _ = start_worker(WorkerSpec(run_id, str(path), LONG, log_every=50))
     reader = sqlite3.connect(str(path), timeout=0)
     counts = []
     try:
