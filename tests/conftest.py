@@ -25,10 +25,27 @@ BROWSER_ARGS = [
 
 @pytest.fixture
 def launch_chromium() -> Callable:
-    """``launch(playwright)`` starts the system Chromium headless with offline-safe flags."""
-    return lambda playwright: playwright.chromium.launch(
-        executable_path=str(CHROMIUM), args=BROWSER_ARGS
-    )
+    """``launch(playwright)`` starts the system Chromium headless with offline-safe flags.
+
+    Its pages and contexts bypass the app's Content-Security-Policy unless a test says
+    ``bypass_csp=False``: Playwright's ``wait_for_function`` evaluates its predicate with
+    ``eval``, which the policy forbids.  ``tests/app/test_service_headers.py`` loads the pages
+    under their policy (no violation, no framing)."""
+
+    def launch(playwright):
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=BROWSER_ARGS)
+        for name in ("new_page", "new_context"):
+            opened = getattr(browser, name)
+            setattr(
+                browser,
+                name,
+                lambda *args, _opened=opened, **kwargs: _opened(
+                    *args, **{"bypass_csp": True, **kwargs}
+                ),
+            )
+        return browser
+
+    return launch
 
 
 @pytest.fixture

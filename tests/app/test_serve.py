@@ -36,7 +36,9 @@ def read_lines_until(process, marker: str, timeout: float) -> list[str]:
     return lines
 
 
-def test_serve_prints_urls_and_ctrl_c_leaves_no_orphans_with_a_live_stream_open(tmp_path):
+def test_serve_prints_urls_and_ctrl_c_leaves_no_orphans_with_a_live_stream_open(
+    tmp_path, wait_for
+):
     port = free_port()
     env = {**os.environ, "QLAP_LOG_EVERY": "200", "PYTHONUNBUFFERED": "1"}
     server = subprocess.Popen(
@@ -68,7 +70,8 @@ def test_serve_prints_urls_and_ctrl_c_leaves_no_orphans_with_a_live_stream_open(
         first_events = [stream.readline() for _ in range(4)]
         assert any(line.startswith(b"event: ") for line in first_events), first_events
         database = runlog.connect(tmp_path / "qlap.db", readonly=True)
-        worker_pid = runlog.get_run(database, 1)["pid"]
+        # the worker records its pid once it has started (a second or so after its row)
+        worker_pid = wait_for(lambda: runlog.get_run(database, 1)["pid"], timeout=60)
         started = time.monotonic()
         os.killpg(server.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
         server.wait(20)

@@ -134,7 +134,7 @@ def test_a_page_on_another_origin_that_frames_the_dashboard_gets_nothing(
     with sync_playwright() as playwright:
         browser = launch_chromium(playwright)
         try:
-            page = browser.new_page()
+            page = browser.new_page(bypass_csp=False)
             blocked = []
             page.on(
                 "console",
@@ -159,15 +159,19 @@ def test_a_page_on_another_origin_that_frames_the_dashboard_gets_nothing(
                 assert frame.evaluate("document.getElementById('start-form')") is None
             assert page.evaluate("document.title") == "a foreign site"
             # the dashboard itself, opened directly, loads under its own policy
-            own = browser.new_page()
-            violations = []
-            own.on(
-                "console",
-                lambda m: violations.append(m.text) if "Content Security" in m.text else None,
-            )
-            own.goto(f"{dashboard}/")
-            own.wait_for_function("document.querySelector('#runs') !== null")
-            own.wait_for_function("typeof Plotly !== 'undefined'")
-            assert violations == []
+            for path in ("/", "/static/study.html"):
+                own = browser.new_page(bypass_csp=False)
+                violations = []
+                own.on(
+                    "console",
+                    lambda m, seen=violations: (
+                        seen.append(m.text) if "Content Security" in m.text else None
+                    ),
+                )
+                own.goto(f"{dashboard}{path}")
+                own.wait_for_load_state("load")
+                wait_for(lambda own=own: own.evaluate("typeof Plotly !== 'undefined'"))
+                assert own.evaluate("document.querySelectorAll('script[src]').length") >= 2
+                assert violations == []
         finally:
             browser.close()
