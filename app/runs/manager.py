@@ -41,8 +41,15 @@ from app.runs.errors import (  # noqa: F401  (the manager's errors, imported fro
 from app.runs.loop import RunConfig
 from app.runs.memory import check_budget
 from app.runs.pace import check_pace
-from app.runs.processes import owner_alive
-from app.runs.worker import FINISHING, PHASES, WorkerSpec, failure_reason, start_worker
+from app.runs.processes import owner_alive, run_owner_gone
+from app.runs.worker import (
+    FINISHING,
+    PHASES,
+    WorkerSpec,
+    failure_reason,
+    start_worker,
+    worker_phase,
+)
 from app.settings import Settings
 
 LOG = logging.getLogger("qlap.manager")
@@ -61,11 +68,6 @@ in every phase; one finishing (writing its final checkpoint) is waited for."""
 
 
 OWNER_GONE = "the process running it is gone"
-
-
-def _phase(worker: Worker) -> int | None:
-    phase = getattr(worker.process, "qlap_phase", None)
-    return None if phase is None else int(phase.value)
 
 
 @dataclass
@@ -304,7 +306,7 @@ class RunManager:
             if run["status"] not in ACTIVE_STATUSES:
                 raise RunNotActive(run_id, run["status"])
             if worker is None:
-                if run["pid"] is not None and not owner_alive(run["pid"], run.get("pid_started")):
+                if run_owner_gone(run):
                     self._write(
                         lambda: runlog.end_active_run(
                             self.log.db, run_id, "interrupted", OWNER_GONE
@@ -320,7 +322,7 @@ class RunManager:
                 except DatabaseUnwritable:
                     pass  # the worker stops all the same; its last write says how it ended
         worker.process.join(min(wait, STOP_GRACE))
-        if worker.process.is_alive() and _phase(worker) != FINISHING:
+        if worker.process.is_alive() and worker_phase(worker.process) != FINISHING:
             self._kill_stopping(worker)
         worker.process.join(max(0.0, wait - STOP_GRACE))
         if not worker.process.is_alive():
@@ -338,7 +340,7 @@ class RunManager:
     def _kill_stopping(self, worker: Worker) -> None:
         """End a worker that did not stop within :data:`STOP_GRACE` (not finishing): its run is
         ``stopped`` with a note and resumes from its last checkpoint."""
-        phase = PHASES.get(_phase(worker), "starting")
+        phase = PHASES.get(worker_phase(worker.process), "starting")
         worker.process.kill()
         worker.process.join(2.0)
         note = (
@@ -418,7 +420,7 @@ class RunManager:
         for worker in workers:
             worker.process.join(max(0.0, grace - time.monotonic()))
         for worker in workers:
-            if worker.process.is_alive() and _phase(worker) != FINISHING:
+            if worker.process.is_alive() and worker_phase(worker.process) != FINISHING:
                 self._kill_stopping(worker)
         deadline = time.monotonic() + (self.settings.stop_timeout if timeout is None else timeout)
         for worker in workers:

@@ -9,6 +9,7 @@ process still lives only when the pid's process started when the recorded one di
 from __future__ import annotations
 
 import os
+import time
 from functools import cache
 
 QLAP_MARKS = ("qlap", "app.cli", "multiprocessing")
@@ -75,3 +76,12 @@ def _looks_like_qlap(pid: int) -> bool:
     except OSError:
         return True
     return any(mark in command for mark in QLAP_MARKS)
+
+
+def run_owner_gone(run: dict, grace: float = 60.0) -> bool:
+    """Whether the process recorded in an active run's row is gone: its pid names no process,
+    or a later one; or a row of a server's own run (no study) has no pid ``grace`` seconds
+    after it was made."""
+    if run["pid"] is None:
+        return run["study_id"] is None and time.time() - run["created_at"] > grace
+    return not owner_alive(run["pid"], run.get("pid_started"))

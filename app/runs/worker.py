@@ -381,6 +381,12 @@ def start_worker(
     return process, stop_event, reason
 
 
+def worker_phase(process: BaseProcess) -> int | None:
+    """The phase (:data:`PHASES`) a process of :func:`start_worker` is in (None: unknown)."""
+    phase = getattr(process, "qlap_phase", None)
+    return None if phase is None else int(phase.value)
+
+
 def failure_reason(reason: Any) -> str | None:
     """What a worker left in its reason array, or ``None``."""
     text = bytes(reason.value).decode("utf-8", "replace") if reason is not None else ""

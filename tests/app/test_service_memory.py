@@ -68,7 +68,8 @@ def test_sizes_and_the_budget_setting():
     default = Settings.from_env({}).memory_budget
     import os
 
-    assert default == os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 4
+    total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    assert default == max(total // 4, min(total // 2, GIB))
     for bad, message in (
         ("much", "QLAP_RUN_MEMORY must be a size like 4G, 512M or 1000000, not 'much'"),
         ("100M", "QLAP_RUN_MEMORY must be at least 512M, not '100M'"),

@@ -86,6 +86,17 @@ def test_stopping_a_run_whose_process_is_gone_marks_it_interrupted(client, app_s
     assert unrelated.poll() is None
 
 
+def test_stopping_a_run_row_no_worker_ever_took_marks_it_interrupted(client, app_settings):
+    import time as clock
+
+    log = RunLog(app_settings.db_path)
+    run_id = log.create_run({"steps": 10})
+    log.update_run(run_id, created_at=clock.time() - 120)  # a server died before its spawn
+    log.close()
+    stopped = client.post(f"/api/runs/{run_id}/stop")
+    assert (stopped.status_code, stopped.json()["status"]) == (200, "interrupted")
+
+
 def test_a_study_whose_pid_was_reused_is_not_running_and_is_never_signalled(
     client, app_settings, unrelated
 ):
