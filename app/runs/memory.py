@@ -11,8 +11,9 @@ evaluation runs on a frozen deep copy of the model, learning steps read the hist
 order (a copy), and a checkpoint writes its arrays.
 
 The estimate is a model, so the worker also runs under an OS limit of the budget
-(:func:`limit_memory`, ``RLIMIT_AS``): an allocation past it fails at once with a
-``MemoryError``, which fails that run only (``failed``, with the reason), never the machine.
+(:func:`limit_memory`, ``RLIMIT_AS``, counted from what the worker has mapped when it starts):
+an allocation past it fails at once with a ``MemoryError``, which fails that run only
+(``failed``, with the reason), never the machine.
 """
 
 from __future__ import annotations
@@ -152,17 +153,32 @@ def _value(config: RunConfig, field: str) -> Any:
 
 
 def limit_memory(budget: int | None) -> None:
-    """Limit this process's address space to ``budget`` bytes (no-op for None, or where the
-    OS has no such limit): an allocation past it raises ``MemoryError``."""
+    """Let this process map at most ``budget`` bytes more than it has mapped now (libraries,
+    thread stacks and numpy's own reservations, mostly never touched: on a machine of many
+    cores they alone can pass a small budget), no-op for None or where the OS has no such
+    limit: an allocation past it raises ``MemoryError``."""
     if not budget:
         return
     try:
         import resource
     except ImportError:  # not a POSIX system
         return
+    limit = budget + _mapped_now()
     _, hard = resource.getrlimit(resource.RLIMIT_AS)
-    soft = budget if hard == resource.RLIM_INFINITY else min(budget, hard)
+    soft = limit if hard == resource.RLIM_INFINITY else min(limit, hard)
     resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
+
+def _mapped_now() -> int:
+    """This process's address space in bytes (``VmSize``), 0 where it cannot be read."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmSize:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError):
+        pass
+    return 0
 
 
 def memory_error_reason(error: BaseException, budget: int | None) -> str:

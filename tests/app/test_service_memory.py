@@ -261,3 +261,22 @@ def test_a_stop_during_a_big_allocation_ends_the_run_within_2_s(
         "stopped while starting: it did not stop within 1.5 s, so it was ended; it resumes "
         "from its last checkpoint",
     )
+
+
+def test_the_os_limit_fails_an_allocation_past_the_budget_and_not_one_within():
+    import subprocess
+    import sys
+
+    script = (
+        "import numpy as np\n"
+        "from app.runs.memory import limit_memory\n"
+        "limit_memory(256 * 2**20)\n"
+        "np.ones(64 * 2**20 // 8)\n"
+        "try:\n"
+        "    np.ones(512 * 2**20 // 8)\n"
+        "except MemoryError as error:\n"
+        "    print(type(error).__name__, str(error)[:30])\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "MemoryError Unable to allocate 512. MiB fo\n"
