@@ -22,7 +22,7 @@ async function askPairs(event) {
   message.className = "message ok";
   try {
     const answer = await api(`/api/runs/${state.selected}/pairs?${query}`);
-    body.replaceChildren(...answer.pairs.map(pairRow));
+    body.replaceChildren(...answer.pairs.map((pair) => pairRow(pair, answer.rules)));
     message.textContent = `${answer.pairs_found} pairs in the checkpoint at step ${answer.step}` +
       (answer.pairs_found > answer.pairs.length ? `, the ${answer.pairs.length} most probable` : "");
   } catch (error) {
@@ -32,7 +32,39 @@ async function askPairs(event) {
   }
 }
 
-function pairRow(pair) {
+// Each rule that keeps a pair out, in words, with the numbers it compared (qlap/discovery.py).
+function reasons(pair, rules) {
+  const first = pair.antecedent;
+  const chance = pair.base_probability;
+  const words = {
+    "n(E1) < min_antecedent_count": `"${first}" was seen only ${pair.n_antecedent} times; a model `
+      + `needs at least ${rules.min_antecedent_count}`,
+    "n(E1 ∧ soon E2) < min_pair_successes": `it was followed soon only ${pair.n_pair} times; a `
+      + `model needs at least ${rules.min_pair_successes}`,
+    "P(soon E2 | E1) < min_pair_lift · P(soon E2)": `not clearly more often than by chance `
+      + `(${pair.probability.toFixed(3)} against ${chance.toFixed(3)}; it must be `
+      + `${rules.min_pair_lift}× as often)`,
+    "P(soon E2 | E1) − P(soon E2) < min_pair_gain": `too little more often than by chance `
+      + `(${pair.probability.toFixed(3)} against ${chance.toFixed(3)}; it must be at least `
+      + `${rules.min_pair_gain} more)`,
+    "retired (a deleted DBN's pair)": "a model of it was made before and deleted as useless",
+    "an event no longer exists (a landmark split its value)": "one of its events no longer "
+      + "exists: a new landmark split the value it names",
+    "qa(E2) is closed": "the action for the second event is already closed (reliable enough)",
+  };
+  return pair.blockers.map((blocker) => {
+    if (blocker.startsWith("restriction 1")) {
+      const best = pair.predictor;
+      return `"${first}" is not one of the agent's own motor commands and it cannot yet `
+        + "predict it reliably (restriction 1: " + (best ? `its best model of it, ${best.text}, `
+        + `holds ${best.brel.toFixed(2)} of the time; it needs ${rules.deterministic_reliability})`
+        : "no model predicts it yet)");
+    }
+    return words[blocker] || blocker;
+  });
+}
+
+function pairRow(pair, rules) {
   const row = document.createElement("tr");
   row.append(
     cell(`${pair.antecedent} ⇒ ${pair.consequent}${pair.side ? ` (${pair.side})` : ""}`),
@@ -40,7 +72,8 @@ function pairRow(pair) {
     cell(String(pair.n_pair), "number"),
     cell(pair.probability.toFixed(2), "number"),
     cell(pair.base_probability.toFixed(4), "number"),
-    cell(pair.verdict),
+    cell(pair.blockers.includes("the DBN exists") || !pair.blockers.length ? pair.verdict
+      : reasons(pair, rules).join("; ")),
   );
   return row;
 }

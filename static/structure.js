@@ -82,17 +82,22 @@ function actionNode(action, byName, path, depth) {
   const chart = document.createElement("button");
   chart.type = "button";
   chart.className = "small link";
-  chart.textContent = `calls ${calls.exploration || 0} / ${calls.subaction || 0}`;
-  chart.title = "practised on its own / called by another plan: show on the calls chart";
+  chart.textContent = `practised ${calls.exploration || 0}× on its own, called `
+    + `${calls.subaction || 0}× by other plans`;
+  chart.title = "show on the calls chart";
   chart.addEventListener("click", (event) => {
     event.preventDefault();
     state.chosenAction = action.name;
     draw();
     document.getElementById("chart-calls").scrollIntoView({ block: "center" });
   });
+  const tries = action.attempts ?? 0;
+  const success = tries ? `succeeds ${percent(action.rate)} of the time (${tries} tr`
+    + `${tries === 1 ? "y" : "ies"})` : "not tried yet";
+  const plans = action.plans.length;
   summary.append(`${action.name} `, badge(action.status),
-    ` ${percent(action.rate)} of ${action.attempts ?? 0} tries · ${action.plans.length} plan${action.plans.length === 1 ? "" : "s"} · ` +
-    `created at ${(action.created_at ?? 0).toLocaleString("en-US")} `, chart);
+    ` ${success} · ${plans} plan${plans === 1 ? "" : "s"} of at most 5 · ` +
+    `made at step ${(action.created_at ?? 0).toLocaleString("en-US")} · `, chart);
   details.append(summary);
   const fill = () => {
     details.dataset.filled = "1";
@@ -124,13 +129,16 @@ function planNode(plan, byName, path, depth) {
   const dbn = plan.dbn;
   const rule = dbn ? `DBN#${dbn.id} ${dbn.antecedent} ⇒ ${dbn.consequent}` : `DBN#${plan.id}`;
   const context = plan.context?.length ? ` in context [${plan.context.join(", ")}]` : "";
-  li.append(`plan ${plan.id}: ${rule}${context} · brel ${fixed(dbn?.brel)} · ` +
-    `${plan.successes ?? 0} of ${plan.attempts ?? 0} trials · created at ` +
+  li.append(`plan ${plan.id}: ${rule}${context} · reliability (brel) ${fixed(dbn?.brel)} · ` +
+    `worked ${plan.successes ?? 0} of ${plan.attempts ?? 0} times · made at step ` +
     `${(plan.created_at ?? 0).toLocaleString("en-US")}`);
   const sub = plan.subaction ? byName.get(plan.subaction) : null;
   const subPath = `${path}/${plan.id}`;
   if (sub && depth < 6 && !path.split("/").includes(sub.name)) {
-    li.append(actionNode(sub, byName, `${subPath}/${sub.name}`, depth + 1));
+    const label = document.createElement("div");
+    label.className = "subaction";
+    label.textContent = "subaction (first brings about the antecedent):";
+    li.append(label, actionNode(sub, byName, `${subPath}/${sub.name}`, depth + 1));
   } else if (plan.subaction) {
     const leaf = document.createElement("div");
     leaf.className = "subaction";

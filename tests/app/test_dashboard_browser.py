@@ -112,6 +112,10 @@ def test_view_structure_reload_and_delete_on_finished_runs(server, launch_chromi
             assert page.get_attribute("#view-export", "href") == f"/api/runs/{first}/export.viser"
             page.frame_locator("#view-frame").locator("canvas").first.wait_for(timeout=LONG)
             page.screenshot(path=str(SCREENSHOT_DIR / "dashboard.png"))
+            # viser's client draws its canvas every frame; with this machine's software WebGL
+            # that starves the page (a click waits for two stable frames): hidden from here on,
+            # where the rest of the page is under test (viser stops drawing out of view)
+            page.eval_on_selector("#view-frame", "(el) => { el.style.display = 'none'; }")
 
             # the action view: the hand's first skill, its plan from a DBN on the motor
             action = page.locator('#action-tree details[data-action="qa(h_x\', (0, +∞))"]')
