@@ -100,7 +100,6 @@ def terms(config: RunConfig, log_every: int = 500) -> list[Term]:
         Term(
             "params.landmark_samples", MAX_DBNS * SAMPLE_ROW_BYTES * DBN_COPIES, p.landmark_samples
         ),
-        # grow with the steps run
         # an event landmark's candidate rows: this many rows before each occurrence (§5)
         Term(
             "params.event_landmark_lead",
@@ -108,11 +107,12 @@ def terms(config: RunConfig, log_every: int = 500) -> list[Term]:
             p.event_landmark_lead + 1,
             p.history_steps,
         ),
+        # grow with the steps run
         Term("params.max_context_size", MAX_DBNS * CANDIDATE_ROW_BYTES * 2, context_rows, steps),
         Term("params.soon_window", WINDOW_STEP_BYTES, p.soon_window, steps),
         Term("params.max_wait", WINDOW_STEP_BYTES, p.max_wait, steps),
         Term("params.iac_window", 2 * 8 * ACTION_SLOTS * 2, p.iac_window, steps),
-        Term("log_every", SCENE_STEP_BYTES, max(log_every, 20), steps),
+        Term("QLAP_LOG_EVERY", SCENE_STEP_BYTES, max(log_every, 20), steps),
     ]
 
 
@@ -130,7 +130,7 @@ def check_budget(config: RunConfig, budget: int, log_every: int = 500) -> int:
         return int(total)
     worst = max(parts, key=lambda term: term.bytes)
     room = budget - (total - worst.bytes)
-    value = _value(config, worst.field)
+    value = log_every if worst.field == "QLAP_LOG_EVERY" else _value(config, worst.field)
     if worst.field == "params.max_context_size":
         fits = 0
         while CONTEXT_VALUES ** (fits + 1) * worst.per_unit <= room:
