@@ -6,9 +6,11 @@ exceptions become JSON errors: unknown run 404, wrong state 409, a full process 
 input 422 with a message naming the field, a log that cannot be written 503 with SQLite's
 reason; anything else is a 500 whose body says only that (the traceback goes to the server's
 log).  Every request passes :class:`app.api.guard.Guard` first (Host, Origin, JSON bodies, the
-1 MB body limit, the token).  plotly.js comes from the installed ``plotly`` package, so the
-dashboard works offline; static files are gzipped.  The dashboard, the API and the 3D timeline
-(drawn by the page from the recorded scene) all come through this one app's port.
+1 MB body limit, the token), and every answer carries the security headers of
+:mod:`app.api.headers` (no page can frame it).  plotly.js comes from the installed ``plotly``
+package, so the dashboard works offline; static files are gzipped.  The dashboard, the API and
+the 3D timeline (drawn by the page from the recorded scene) all come through this one app's
+port.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import asyncio
 import importlib
 import logging
 import sqlite3
+import sysconfig
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -29,6 +32,7 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from app.api.guard import Guard
+from app.api.headers import SecurityHeaders
 from app.db import RunNotFound, UnknownColumns
 from app.diagnostics.pairs import UnknownEventError
 from app.runs.loop import RunConfigError
@@ -44,8 +48,18 @@ from app.runs.manager import (
 )
 from app.settings import Settings
 
-STATIC_DIR = Path(__file__).resolve().parent / "static"
-"""The dashboard's files, package data of ``app`` (so a non-editable install serves them)."""
+
+def static_dir() -> Path:
+    """The dashboard's files: ``static/`` at the top of a checkout (or an editable install);
+    from a wheel, the copy it installs under the environment's data folder
+    (``share/qlap/static``, pyproject.toml's data-files)."""
+    checkout = Path(__file__).resolve().parents[1] / "static"
+    if (checkout / "index.html").is_file() and (checkout / "dashboard.js").is_file():
+        return checkout
+    return Path(sysconfig.get_paths()["data"]) / "share" / "qlap" / "static"
+
+
+STATIC_DIR = static_dir()
 GZIP_MIN_BYTES = 1000
 GZIP_LEVEL = 5
 PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
@@ -55,6 +69,7 @@ ROUTERS = (
     "app.api.structure",
     "app.api.studies",
     "app.api.scene",
+    "app.api.view",
 )
 ERROR_STATUS = {
     RunNotFound: 404,
@@ -88,6 +103,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # time); Starlette leaves event streams uncompressed
     app.add_middleware(GZipMiddleware, minimum_size=GZIP_MIN_BYTES, compresslevel=GZIP_LEVEL)
     app.add_middleware(Guard, settings=settings)
+    # outermost, outside even Starlette's error middleware: refusals and 500s carry them too
+    build_stack = app.build_middleware_stack
+    app.build_middleware_stack = lambda: SecurityHeaders(build_stack())
     _serve_files(app)
     _health(app)
     return app
@@ -103,6 +121,9 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
         yield
     finally:
         app.state.closing.set()
+        view = getattr(app.state, "scene_view", None)
+        if view is not None:
+            await asyncio.to_thread(view.stop)
         await asyncio.to_thread(app.state.manager.shutdown)
 
 

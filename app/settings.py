@@ -6,23 +6,45 @@
 | ``QLAP_DATA`` | folder of ``QLAP_DB`` | checkpoints: ``checkpoints/<db name>/run-<id>/`` |
 | ``QLAP_MAX_RUNS`` | ``os.cpu_count()`` | most runs going at once (more → HTTP 429) |
 | ``QLAP_LOG_EVERY`` | ``500`` | steps between metrics rows |
-| ``QLAP_VIEW`` | ``0`` | ``1`` gives each worker its own live viser view on a port of its own
-  (the dashboard's 3D timeline needs none: it draws the recorded scene) |
-| ``QLAP_VIEW_FPS`` | ``30`` | most frames a second the 3D view sends, in wall time |
 | ``QLAP_STOP_TIMEOUT`` | ``60`` | seconds a stopping worker gets before it is terminated |
 | ``QLAP_MAX_STREAMS`` | ``32`` | most live-update streams open at once (more → HTTP 429) |
 | ``QLAP_TOKEN`` | none | when set, every ``/api`` request needs it (``Authorization:
   Bearer``, or the cookie the dashboard gets from ``/?token=…``) |
 | ``QLAP_ALLOWED_HOSTS`` | none | comma-separated host names accepted in ``Host`` besides the
   loopback names (``*`` accepts any) |
+| ``QLAP_RUN_MEMORY`` | a quarter of the machine's memory | most memory one run may use
+  (``4G``, ``512M``, bytes): a run estimated over it is refused (422), its worker is limited
+  to it |
 """
 
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
+
+MIN_RUN_MEMORY = 512 * 2**20
+"""The smallest run memory budget accepted: a worker holds about 300 MiB before it learns."""
+BUDGET_SHARE = 4
+"""A run's default memory budget is the machine's memory divided by this."""
+_SIZE = re.compile(r"\s*(\d+(?:\.\d+)?)\s*([kmgt]?)(i?b?)\s*", re.IGNORECASE)
+_UNITS = {"": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
+
+
+def machine_memory() -> int:
+    """The machine's physical memory in bytes."""
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def parse_size(text: str) -> int:
+    """``"4G"``, ``"512M"``, ``"1.5GiB"``, ``"1000000"`` → bytes (binary units);
+    ``ValueError`` otherwise."""
+    match = _SIZE.fullmatch(text)
+    if match is None:
+        raise ValueError(f"not a size like 4G, 512M or 1000000: {text!r}")
+    return int(float(match.group(1)) * _UNITS[match.group(2).lower()])
 
 
 class SettingsError(ValueError):
@@ -41,11 +63,6 @@ class Settings:
     """Most runs going at once (``QLAP_MAX_RUNS``)."""
     log_every: int = 500
     """Steps between metrics rows (``QLAP_LOG_EVERY``)."""
-    view: bool = False
-    """Whether workers host their own live viser view on a port of their own (``QLAP_VIEW``);
-    the dashboard's 3D timeline draws the recorded scene through the app's port instead."""
-    view_fps: float = 30.0
-    """Most 3D frames a second, in wall time (``QLAP_VIEW_FPS``)."""
     stop_timeout: float = 60.0
     """Seconds a stopping worker gets before it is terminated (``QLAP_STOP_TIMEOUT``)."""
     max_streams: int = 32
@@ -54,6 +71,8 @@ class Settings:
     """When set, the secret every ``/api`` request must carry (``QLAP_TOKEN``)."""
     allowed_hosts: tuple[str, ...] = ()
     """Host names accepted besides the loopback ones (``QLAP_ALLOWED_HOSTS``; ``*``: any)."""
+    run_memory: int | None = None
+    """Most bytes one run may use (``QLAP_RUN_MEMORY``; None: a quarter of the machine's)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "db_path", Path(self.db_path))
@@ -62,6 +81,17 @@ class Settings:
             self, "allowed_hosts", tuple(h.strip().lower() for h in self.allowed_hosts if h.strip())
         )
         object.__setattr__(self, "token", self.token or None)
+
+    @property
+    def memory_budget(self) -> int:
+        """Most bytes one run may use: ``run_memory``, else a quarter of the machine's memory
+        (at least 1 GiB where the machine has 2 GiB or more, so a small machine still runs the
+        defaults); app/runs/memory.py estimates a run's need against it and limits its worker
+        to it."""
+        if self.run_memory:
+            return self.run_memory
+        total = machine_memory()
+        return max(total // BUDGET_SHARE, min(total // 2, 2**30))
 
     @property
     def checkpoint_root(self) -> Path:
@@ -85,12 +115,11 @@ class Settings:
             data_dir=Path(env.get("QLAP_DATA", str(db_path.parent))),
             max_runs=_positive_int(env, "QLAP_MAX_RUNS", os.cpu_count() or 1),
             log_every=_positive_int(env, "QLAP_LOG_EVERY", 500),
-            view=_flag(env, "QLAP_VIEW", False),
-            view_fps=float(_positive_int(env, "QLAP_VIEW_FPS", 30)),
             stop_timeout=float(_positive_int(env, "QLAP_STOP_TIMEOUT", 60)),
             max_streams=_positive_int(env, "QLAP_MAX_STREAMS", 32),
             token=env.get("QLAP_TOKEN") or None,
             allowed_hosts=tuple(env.get("QLAP_ALLOWED_HOSTS", "").split(",")),
+            run_memory=_size(env, "QLAP_RUN_MEMORY"),
         )
 
 
@@ -107,12 +136,16 @@ def _positive_int(env: Mapping[str, str], name: str, default: int) -> int:
     return value
 
 
-def _flag(env: Mapping[str, str], name: str, default: bool) -> bool:
+def _size(env: Mapping[str, str], name: str) -> int | None:
     text = env.get(name)
     if text is None or text == "":
-        return default
-    if text.lower() in ("1", "true", "yes", "on"):
-        return True
-    if text.lower() in ("0", "false", "no", "off"):
-        return False
-    raise SettingsError(f"{name} must be 0 or 1, not {text!r}")
+        return None
+    try:
+        value = parse_size(text)
+    except ValueError:
+        raise SettingsError(
+            f"{name} must be a size like 4G, 512M or 1000000, not {text!r}"
+        ) from None
+    if value < MIN_RUN_MEMORY:
+        raise SettingsError(f"{name} must be at least 512M, not {text!r}")
+    return value

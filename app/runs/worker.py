@@ -5,8 +5,9 @@
 loop, and writes the log through :class:`app.db.RunLog`.  It exits when the stop event is set
 (status ``stopped``, after a final checkpoint and a flush), when the step budget is spent
 (``finished``), or when its parent dies (``interrupted``); an exception marks the run
-``failed`` with the error text.  Logging happens every ``log_every`` steps in one transaction
-and the 3D view sends a frame only when one is due, so neither slows learning.
+``failed`` with the error text.  Logging happens every ``log_every`` steps in one transaction,
+so it does not slow learning.  Workers need no viser: the 3D view reads the recorded scene in
+the serving process (app/view/).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from typing import Any
 
 from app.db import RunLog
 from app.runs.loop import RunConfig, RunLoop
+from app.runs.memory import limit_memory, memory_error_reason
 from app.runs.pace import Pacer
 from app.runs.record import SceneRecorder
 
@@ -38,20 +40,27 @@ STRUCTURE_SHARE = 0.01
 
 @dataclass(frozen=True)
 class WorkerSpec:
-    """What a worker needs: the run's id and config, where to log and checkpoint, the view."""
+    """What a worker needs: the run's id and config, where to log and checkpoint."""
 
     run_id: int
     db_path: str
     config: RunConfig
     checkpoint_dir: str | None = None
     log_every: int = 500
-    view: bool = True
-    view_fps: float = 30.0
     parent_pid: int | None = None
     resume: bool = False
     """Continue from the newest checkpoint in ``checkpoint_dir`` (``POST .../resume``)."""
     record: bool = True
     """Record the scene every step (:mod:`app.runs.record`) for the dashboard's 3D timeline."""
+    memory_limit: int | None = None
+    """The OS limit of the worker's memory in bytes (``QLAP_RUN_MEMORY``; app/runs/memory.py)."""
+
+
+STARTING, STEPPING, FINISHING = 0, 1, 2
+"""The worker's phase, which it keeps in a shared byte for its manager: building its world and
+agent (allocating their buffers, loading a checkpoint), stepping (learning, evaluating and
+checkpointing included), and finishing after a stop (its final progress and checkpoint)."""
+PHASES = {STARTING: "starting", STEPPING: "stepping", FINISHING: "finishing"}
 
 
 class Watch:
@@ -149,32 +158,43 @@ class Recorder:
         self.action_status = now
 
 
-def run_worker(spec: WorkerSpec, stop_event: Event | None = None, reason: Any = None) -> str:
+def run_worker(
+    spec: WorkerSpec, stop_event: Event | None = None, reason: Any = None, phase: Any = None
+) -> str:
     """Run one run to its end and return its final status (the target of a spawned process).
 
     A crash is logged as the run's ``failed`` status with a one-line reason (the traceback goes
     to stderr, never into the log the API shows).  When even that write fails (a full disk, a
     read-only database) the reason goes into ``reason`` (a shared byte array, when given) and
-    the run manager writes it once it can."""
-    log = loop = view = None
+    the run manager writes it once it can.  ``phase`` (a shared byte, when given) is kept at
+    :data:`STARTING`, :data:`STEPPING` or :data:`FINISHING`."""
+    log = loop = None
+    _set_phase(phase, STARTING)
     try:
         log = RunLog(spec.db_path)
         log.update_run(spec.run_id, pid=os.getpid())
         checkpoints = Path(spec.checkpoint_dir) if spec.checkpoint_dir else None
         loop = RunLoop(spec.config, checkpoint_dir=checkpoints, resume=spec.resume)
-        view = _open_view(spec, loop, log)
         log.set_status(spec.run_id, "running")
-        status = _drive(spec, loop, view, log, Watch(stop_event, spec.parent_pid))
+        _set_phase(phase, STEPPING)
+        status = _drive(spec, loop, log, Watch(stop_event, spec.parent_pid), phase)
         log.set_status(spec.run_id, status)
         return status
     except BaseException as error:  # a crash of any kind must reach the log
+        if isinstance(error, MemoryError):
+            loop = None  # what it holds is freed before the failure is written
+            text = memory_error_reason(error, spec.memory_limit)
+        else:
+            text = _describe(error)
+        if reason is not None:
+            _put_reason(reason, text)  # first: it needs no memory
         traceback.print_exception(error, file=sys.stderr)
-        _record_failure(spec, log, _describe(error), reason)
+        _record_failure(spec, log, text, reason)
         if isinstance(error, Exception):
             return "failed"
         raise
     finally:
-        _close(view, loop, log)
+        _close(loop, log)
 
 
 def _record_failure(spec: WorkerSpec, log: RunLog | None, text: str, reason: Any) -> None:
@@ -196,17 +216,12 @@ def _put_reason(reason: Any, text: str) -> None:
     reason[len(data)] = 0
 
 
-def _open_view(spec: WorkerSpec, loop: RunLoop, log: RunLog) -> Any:
-    if not spec.view:
-        return None
-    from app.runs.view import View
-
-    view = View(loop.world, fps=spec.view_fps)
-    log.update_run(spec.run_id, viser_port=view.port)
-    return view
+def _set_phase(phase: Any, value: int) -> None:
+    if phase is not None:
+        phase.value = value
 
 
-def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch) -> str:
+def _drive(spec: WorkerSpec, loop: RunLoop, log: RunLog, watch: Watch, phase: Any = None) -> str:
     scene = _scene_recorder(spec, loop, log)
     recorder = Recorder(log, spec.run_id, scene)
     pacer = Pacer(lambda: _pace(log, spec.run_id))
@@ -216,10 +231,8 @@ def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch
     def should_stop() -> bool:  # called before every step: the state after the last one
         if scene is not None:
             scene.capture(agent.t, world, agent)
-            if pacer.pace is not None and scene.due():  # a slow run: its record each second
+            if pacer.pace is not None and scene.due():  # a slow run: its record each half second
                 recorder.write_scene()
-        if view is not None and view.due():
-            view.update(loop.world, loop.reading, _focus(loop))
         pacer.wait()
         return watch()
 
@@ -241,6 +254,7 @@ def _drive(spec: WorkerSpec, loop: RunLoop, view: Any, log: RunLog, watch: Watch
         )
     except StopRequested:
         pass  # an evaluation left half way: not logged; the run stops at its step
+    _set_phase(phase, FINISHING)
     if scene is not None:
         scene.capture(agent.t, world, agent)  # the last step (the loop ends before a look)
     _final_progress(loop, recorder)
@@ -313,23 +327,14 @@ def _final_progress(loop: RunLoop, recorder: Recorder) -> None:
         recorder.finish(loop)
 
 
-def _focus(loop: RunLoop) -> dict[str, Any]:
-    return {
-        "step": loop.t,
-        "exploration_action": loop.agent.exploration_action,
-        "plan_stack": loop.agent.plan_stack,
-    }
-
-
 def _describe(error: BaseException) -> str:
     """``Type: message`` (one line, at most 500 characters): what the API shows."""
     text = f"{type(error).__name__}: {error}".replace("\n", " ")
     return text if len(text) <= 500 else text[:497] + "..."
 
 
-def _close(view: Any, loop: Any, log: RunLog | None) -> None:
+def _close(loop: Any, log: RunLog | None) -> None:
     for closer in (
-        getattr(view, "close", None),
         getattr(loop, "close", None),
         getattr(log, "close", None),
     ):
@@ -340,11 +345,14 @@ def _close(view: Any, loop: Any, log: RunLog | None) -> None:
                 pass
 
 
-def worker_main(spec: WorkerSpec, stop_event: Event, reason: Any = None) -> None:
+def worker_main(spec: WorkerSpec, stop_event: Event, reason: Any = None, phase: Any = None) -> None:
     """A spawned worker's entry point: Ctrl-C reaches the whole process group, but only the
-    parent decides when a run stops (it sets the stop event), so the worker ignores SIGINT."""
+    parent decides when a run stops (it sets the stop event), so the worker ignores SIGINT.
+    It runs under the OS memory limit of its spec (an allocation past it is a
+    ``MemoryError``: the run fails, nothing else does)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    run_worker(spec, stop_event, reason)
+    limit_memory(spec.memory_limit)
+    run_worker(spec, stop_event, reason, phase)
 
 
 REASON_BYTES = 2048
@@ -355,20 +363,28 @@ def start_worker(
     spec: WorkerSpec, context: BaseContext | None = None
 ) -> tuple[BaseProcess, Event, Any]:
     """Spawn a worker process for ``spec``; return it, its stop event and its reason array
-    (:func:`failure_reason` reads it)."""
+    (:func:`failure_reason` reads it).  Its phase (:data:`PHASES`) is ``process.qlap_phase``."""
     context = context or multiprocessing.get_context("spawn")
     stop_event = context.Event()
     reason = context.Array("c", REASON_BYTES, lock=False)
+    phase = context.Value("b", STARTING, lock=False)
     process = context.Process(
         target=worker_main,
-        args=(spec, stop_event, reason),
+        args=(spec, stop_event, reason, phase),
         name=f"qlap-run-{spec.run_id}",
         daemon=True,
     )
     process.start()
     # the child unpickles both at start: they must outlive a caller that drops them (`_`)
-    process.qlap_shared = (stop_event, reason)
+    process.qlap_shared = (stop_event, reason, phase)
+    process.qlap_phase = phase
     return process, stop_event, reason
+
+
+def worker_phase(process: BaseProcess) -> int | None:
+    """The phase (:data:`PHASES`) a process of :func:`start_worker` is in (None: unknown)."""
+    phase = getattr(process, "qlap_phase", None)
+    return None if phase is None else int(phase.value)
 
 
 def failure_reason(reason: Any) -> str | None:
