@@ -281,8 +281,8 @@ def _landmark_link(agent, readings: dict) -> dict:
         own = landmarks.get(name, [])
         rows = []
         for level in levels:
-            nearest = min(own, key=lambda v: _miss(name, level, v), default=None)
-            near = nearest is not None and _miss(name, level, nearest) <= LANDMARK_TOLERANCE
+            nearest = _nearest(name, level, own)
+            near = _found(name, level, nearest)
             holds &= near
             nearest_of[(name, level)] = nearest if near else None
             rows.append(
@@ -314,15 +314,27 @@ def _landmark_link(agent, readings: dict) -> dict:
     }
 
 
-def _miss(name: str, level: float, value: float) -> float:
-    """How far ``value`` misses the true ``level`` of ``name``, in units of
-    :data:`LANDMARK_TOLERANCE`-scaled distance: on the approach side a lead of up to
-    :data:`LEAD_TOLERANCE` counts as :data:`LANDMARK_TOLERANCE`."""
+def _nearest(name: str, level: float, landmarks: list[float]) -> float | None:
+    """The agent's landmark for the true ``level`` of ``name``: the nearest on the side the
+    hand comes from within :data:`LEAD_TOLERANCE` (a contact landmark should be crossed before
+    contact), else the nearest of all."""
     side = APPROACH_SIDE.get((name, level))
-    offset = value - level
-    if side is not None and offset * side > 0:
-        return abs(offset) * LANDMARK_TOLERANCE / LEAD_TOLERANCE
-    return abs(offset)
+    if side is not None:
+        lead = [v for v in landmarks if 0 < (v - level) * side <= LEAD_TOLERANCE]
+        if lead:
+            return min(lead, key=lambda v: abs(v - level))
+    return min(landmarks, key=lambda v: abs(v - level), default=None)
+
+
+def _found(name: str, level: float, value: float | None) -> bool:
+    """Whether ``value`` is close enough to the true ``level``: within
+    :data:`LANDMARK_TOLERANCE`, or up to :data:`LEAD_TOLERANCE` on the approach side."""
+    if value is None:
+        return False
+    side = APPROACH_SIDE.get((name, level))
+    if side is not None and 0 < (value - level) * side <= LEAD_TOLERANCE:
+        return True
+    return abs(value - level) <= LANDMARK_TOLERANCE
 
 
 def _contact_crossings(agent, readings: dict, nearest_of: dict) -> dict:

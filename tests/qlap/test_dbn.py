@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from qlap.contexts import binary_entropy, choose_context_variable, mean_entropy, reliability
+from qlap.contexts import binary_entropy, mean_entropy, reliability
 from qlap.dbn import DBN
 from qlap.events import Event
 from qlap.model import Model
@@ -71,7 +71,13 @@ def test_follower_creates_dbn_independent_and_unpredicted_antecedents_do_not():
     assert all(d.context == () and d.created_at == 2000 for d in created)
     assert (MOTOR_UP, NOISE_ON) not in found
     assert (C_ON, D_ON) not in found  # c→1 is neither a motor event nor reliably predicted
-    assert model.learn_dbns(2000) == []  # rule 3: no duplicates
+    # counted from the history at once, the motor DBNs of the light are reliable already, so
+    # light→1 and light→0 may now be antecedents (restriction 1); no pair is made twice (rule 3)
+    again = model.learn_dbns(2000)
+    assert {d.antecedent for d in again} == {LIGHT_ON, Event("light", 0.0, 0.0)}
+    assert not pairs(model) - found - {(d.antecedent, d.consequent) for d in again}
+    assert not found & {(d.antecedent, d.consequent) for d in again}
+    assert model.learn_dbns(2000) == []
 
 
 def test_closed_action_blocks_dbn_creation():
@@ -91,14 +97,14 @@ def test_reliably_predicted_antecedent_allows_a_dbn():
     assert successes == trials and trials >= 90
 
 
-def test_context_variable_found_by_marginal_attribution():
+def test_context_variable_found_on_the_buffered_trials():
     params = Params()
     model = drive(Model(SPECS, params), light_world(4000, seed=3, light_needs_w=True))
     model.learn_dbns(4000)
     dbn = model.dbn_for(MOTOR_UP, LIGHT_ON)
     assert dbn is not None and not dbn.sufficiently_deterministic
     drive(model, light_world(4000, seed=4, light_needs_w=True), start=4001)
-    grown = model.grow_contexts(8000)
+    grown, _ = model.grow_contexts(8000)
     assert dbn in grown
     assert dbn.context == ("w",)
     # light→0 after u→(−∞, 0) can only happen when the light is on: its own variable helps
@@ -130,7 +136,7 @@ def test_context_grows_to_at_most_the_maximum_size():
     drive(model, light_world(4000, seed=4, light_needs_w=True), start=4001)
     model.grow_contexts(8000)
     drive(model, light_world(4000, seed=5, light_needs_w=True), start=8001)
-    assert model.grow_contexts(12000) == []
+    assert model.grow_contexts(12000)[0] == []
     assert model.dbn_for(MOTOR_UP, LIGHT_ON).context == ("w",)
 
 
@@ -202,19 +208,6 @@ def test_best_value_is_the_counted_context_value_with_the_highest_rel():
     for _ in range(10):
         dbn.record((0,), np.array([0, 0]), np.zeros(1), True)
     assert dbn.best_value == (0,)  # 16 of 20: rel 17/22 > 9/12
-
-
-def test_choose_context_variable_prefers_the_informative_one():
-    counts = np.zeros((1, 3, 2, 2), dtype=np.int64)
-    counts[0, 0, :, 0] = [50, 50]  # variable 0: uninformative
-    counts[0, 0, :, 1] = [25, 25]
-    counts[0, 1, :, 0] = [50, 50]  # variable 1: decides the outcome
-    counts[0, 1, :, 1] = [0, 50]
-    counts[0, 2, 0] = [100, 50]  # variable 2: one value only
-    choice = choose_context_variable(counts, np.array([True, True, True]), 10, 0.05, 0.05)
-    assert choice.variable == 1
-    assert choice.reliability == pytest.approx(51 / 52)
-    assert choose_context_variable(counts, np.array([True, False, True]), 10, 0.05, 0.05) is None
 
 
 def test_candidate_column_is_recounted_in_the_new_quantity_space():

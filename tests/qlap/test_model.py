@@ -130,8 +130,9 @@ def test_event_landmarks_are_learned_from_babbled_steps_only(babbled, added):
         model.act(t, motors, babbled=babbled)
     change = model.learn_landmarks(4000)
     assert [name for name, _ in change.added] == added
-    # with event_landmark_lead 1 the level found lies by the mark that rings bang (x = 5)
-    assert [round(value, 3) for _, value in change.added] == [5.005] * len(added)
+    # the level found lies before the mark that rings bang (x = 5): of the levels as good as
+    # the best, the one crossed first on the way (§5.2)
+    assert [round(value, 3) for _, value in change.added] == [4.828] * len(added)
 
 
 def _round_trip(model):

@@ -5,7 +5,7 @@ import math
 import numpy as np
 
 from qlap.events import Event
-from qlap.options import Plan, PlanFrame, choose_plan
+from qlap.options import Plan, PlanFrame, choose_plan, value_estimate
 from qlap.params import Params
 
 U_PLUS = Event("u_x", 0.0, math.inf)
@@ -55,6 +55,31 @@ def test_plan_choice_is_proportional_to_success_plus_floor():
     rng = np.random.default_rng(1)
     picks = [choose_plan([good, bad], 0.01, rng).dbn_id for _ in range(2000)]
     assert picks.count(8) < 50  # expected 0.01 of 2000 = 20
+
+
+def test_plan_choice_by_estimates_from_here_overrides_the_overall_record():
+    good, bad = _plan(), Plan(8, H_PLUS, U_PLUS, ())
+    good.success_rate, bad.success_rate = 0.99, 0.0
+    rng = np.random.default_rng(1)
+    # from the current state the overall-good plan cannot work, the other can
+    picks = [choose_plan([good, bad], 0.01, rng, [0.0, 0.9]).dbn_id for _ in range(2000)]
+    assert picks.count(7) < 50  # expected 0.01 / 0.92 of 2000 = 22
+
+
+def test_value_estimate_is_the_best_q_over_the_goal_reward_within_0_and_1():
+    assert value_estimate({U_PLUS: 7.5, Y_LOW: 2.0}, 10.0) == 0.75
+    assert value_estimate({U_PLUS: -0.3}, 10.0) == 0.0
+    assert value_estimate({U_PLUS: 12.0}, 10.0) == 1.0
+    assert value_estimate({}, 10.0) == 0.0
+
+
+def test_peek_gives_the_first_visit_row_without_storing_it():
+    plan = _plan()
+    assert plan.peek((3,), 0.4) == {U_PLUS: 4.0}
+    assert plan.peek((3,), 0.4, lambda: {U_PLUS: 1.0, Y_LOW: 2.0}) == {U_PLUS: 1.0, Y_LOW: 2.0}
+    assert (3,) not in plan.q
+    plan.values((3,), 0.4)
+    assert plan.peek((3,), 0.9) is plan.q[(3,)]
 
 
 def test_wait_ends_k_steps_after_the_antecedent_stops_holding():

@@ -47,8 +47,7 @@ def test_a_plan_never_reliable_is_deleted_with_its_dbn_and_what_depends_on_it():
     upper = _deterministic_dbn(agent, X_UP, light_on, 18, 20)
     agent._make_plans(0)
     assert upper.id in agent.plans
-    motor.restart_context()
-    for _ in range(30):  # now qa(x', +)'s only plan never works: rel = 1/32 < 5 %
+    for _ in range(600):  # now qa(x', +)'s only plan stops working: rel = 20/622 < 5 %
         motor.record(
             (),
             np.zeros(len(agent.model.order), dtype=np.int64),
