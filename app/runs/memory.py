@@ -32,8 +32,13 @@ HISTORY_ROW_BYTES = 16 * 8 + 2
 HISTORY_COPIES = 4
 """The buffer, the evaluation's frozen copy, a learning step's in-order copy, a checkpoint's."""
 MAX_DBNS = 1000
-"""DBNs an agent holds at most, for the estimate (the deletion rules of docs/algorithm.md §7
-bound them: 652 at most in a 20 + 20 study of 150 000 steps)."""
+"""DBNs an agent holds besides those of :data:`DBNS_PER_STEP`, for the estimate (the deletion
+rules of docs/algorithm.md §7 bound them: 652 at most in a 20 + 20 study of 150 000 steps)."""
+DBNS_PER_STEP = 0.01
+"""DBNs made per step that live until ``dbn_plan_deadline`` unless they become plans (§7):
+with the deadline past the run's steps, none is deleted for it."""
+DBN_FIXED_BYTES = 20 * 2**10
+"""One DBN without its samples: its counts, tables and trials."""
 SAMPLE_ROW_BYTES = 16 * 4 + 8
 """One landmark sample of a DBN: up to 16 readings as float32, its label and candidate row."""
 DBN_COPIES = 3
@@ -100,6 +105,13 @@ def terms(config: RunConfig, log_every: int = 500) -> list[Term]:
         Term(
             "params.landmark_samples", MAX_DBNS * SAMPLE_ROW_BYTES * DBN_COPIES, p.landmark_samples
         ),
+        # the DBNs made while they may live without becoming plans
+        Term(
+            "params.dbn_plan_deadline",
+            DBNS_PER_STEP * (DBN_FIXED_BYTES + p.landmark_samples * SAMPLE_ROW_BYTES) * DBN_COPIES,
+            p.dbn_plan_deadline,
+            steps,
+        ),
         # an event landmark's candidate rows: this many rows before each occurrence (§5)
         Term(
             "params.event_landmark_lead",
@@ -128,7 +140,9 @@ def check_budget(config: RunConfig, budget: int, log_every: int = 500) -> int:
     total = BASE_BYTES + sum(term.bytes for term in parts)
     if total <= budget:
         return int(total)
-    worst = max(parts, key=lambda term: term.bytes)
+    # the costliest part whose field was changed (a default is rarely the culprit)
+    changed = [t for t in parts if _changed(config, t.field, log_every)]
+    worst = max(changed or parts, key=lambda term: term.bytes)
     room = budget - (total - worst.bytes)
     value = log_every if worst.field == "QLAP_LOG_EVERY" else _value(config, worst.field)
     if worst.field == "params.max_context_size":
@@ -144,6 +158,12 @@ def check_budget(config: RunConfig, budget: int, log_every: int = 500) -> int:
         f"{format_size(total)} of memory, over the {format_size(budget)} a run may use "
         f"(QLAP_RUN_MEMORY); {hint}",
     )
+
+
+def _changed(config: RunConfig, field: str, log_every: int) -> bool:
+    if field == "QLAP_LOG_EVERY":
+        return log_every != 500
+    return _value(config, field) != _value(RunConfig(), field)
 
 
 def _value(config: RunConfig, field: str) -> Any:

@@ -100,6 +100,7 @@ MEMORY_FIELDS = [
     ("max_wait", {}),
     ("soon_window", {"max_wait": MAX_PARAM, "history_steps": MAX_PARAM}),
     ("iac_window", {}),
+    ("dbn_plan_deadline", {}),
 ]
 
 
