@@ -36,9 +36,7 @@ def read_lines_until(process, marker: str, timeout: float) -> list[str]:
     return lines
 
 
-def test_serve_prints_urls_and_ctrl_c_leaves_no_orphans_with_a_live_stream_open(
-    tmp_path, wait_for
-):
+def test_serve_prints_urls_and_ctrl_c_leaves_no_orphans_with_a_live_stream_open(tmp_path, wait_for):
     port = free_port()
     env = {**os.environ, "QLAP_LOG_EVERY": "200", "PYTHONUNBUFFERED": "1"}
     server = subprocess.Popen(
