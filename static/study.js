@@ -90,10 +90,40 @@ async function refreshStudy() {
   document.getElementById("resume-study").hidden = study.alive || study.status === "finished";
   const csv = document.getElementById("study-csv");
   csv.hidden = false; csv.href = `/api/studies/${study.id}/agents.csv`;
+  await showAgents(study.id);
   summary.figures.forEach(draw);
   document.getElementById("summary").innerHTML =
     markdownTables(summary.markdown.reward_table + "\n\n" + summary.markdown.summary_table);
   return study.alive;
+}
+
+// Each agent of the study, linked to its run on the dashboard (its charts, 3D view, structure).
+async function showAgents(studyId) {
+  const runs = await getJSON(`/api/runs?study_id=${studyId}`);
+  const box = document.getElementById("study-agents");
+  const groups = new Map();
+  for (const run of [...runs].sort((a, b) => a.id - b.id)) {
+    const condition = run.condition || "agents";
+    if (!groups.has(condition)) groups.set(condition, []);
+    groups.get(condition).push(run);
+  }
+  const parts = [];
+  for (const [condition, members] of groups) {
+    const line = document.createElement("span");
+    line.className = "agents";
+    line.append(`${condition}: `);
+    members.forEach((run, index) => {
+      const link = document.createElement("a");
+      link.href = `/?run=${run.id}`;
+      link.textContent = `#${run.id}`;
+      link.title = `run ${run.id}: ${run.status}, step ${run.step.toLocaleString("en-US")}`;
+      link.dataset.run = String(run.id);
+      line.append(index ? " " : "", link);
+    });
+    parts.push(line);
+  }
+  box.replaceChildren(...parts.flatMap((part, index) => (index ? [document.createElement("br"), part]
+    : [part])));
 }
 
 async function tick() {

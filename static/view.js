@@ -1,6 +1,8 @@
 // The 3D view: viser's client, served by this app at /viser/ and reached through this page's own
 // port, embedded for the selected run (/viser/ID/, or /viser/ID/STEP/ with ?step= in the
-// address). Its own panel holds the timeline: each tab (each frame) has its own.
+// address). Its own panel holds the timeline: each tab (each frame) has its own. The step it
+// shows while paused goes into the address (read from the frame's text: same origin), so a
+// reload or a link opens the view there; following live, the address has no step.
 "use strict";
 
 const view = { runId: null, step: null };
@@ -34,4 +36,27 @@ function viewRefresh(run) {
   document.getElementById("view-panel").dataset.run = String(id);
 }
 
+const VIEW_STEP_MS = 1000;
+
+function syncViewStep() {
+  const frame = document.getElementById("view-frame");
+  let text = "";
+  try {
+    text = frame.contentDocument?.body?.innerText || "";
+  } catch (error) {
+    return; // not (yet) this origin's page
+  }
+  const found = /^step ([\d,]+)$/m.exec(text);
+  if (!found || view.runId === null || view.runId !== state.selected) return;
+  const query = new URLSearchParams(location.search);
+  const step = found[1].replaceAll(",", "");
+  if (text.includes("following live") || !text.includes("(paused)")) query.delete("step");
+  else query.set("step", step);
+  const search = query.toString().replaceAll("%2C", ",");
+  if (search !== location.search.replace(/^\?/, "")) {
+    history.replaceState(null, "", search ? `?${search}` : location.pathname);
+  }
+}
+
 readViewStep();
+setInterval(syncViewStep, VIEW_STEP_MS);

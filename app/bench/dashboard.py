@@ -11,10 +11,10 @@ free loopback port and drives Debian's Chromium (Playwright) against it:
 2. **Playback** in viser's client (``/viser/ID/``) at each speed of its menu: the steps per
    second the panel's step really advanced over ``--play-seconds`` of wall time, beside the
    speed asked, and what the view itself says it shows.
-3. **Follow live**: a run paced at ``--live-pace`` steps/s followed for ``--play-seconds``: how
-   far the shown step is behind the newest recorded step, in seconds of the run (median, worst),
-   sampled every 0.25 s; the record itself trails the worker by at most
-   :data:`app.runs.record.WRITE_EVERY`.
+3. **Follow live**: a run paced at ``--live-pace`` steps/s followed for twice
+   ``--play-seconds``: how far the step the tab's timeline sent is behind the newest recorded
+   step, in seconds of the run (median, worst), sampled every 0.1 s; the record itself trails
+   the worker by at most :data:`app.runs.record.WRITE_EVERY`.
 4. The metrics endpoint's latency on the long run (all rows, the dashboard's fields, a tail).
 
     qlap bench dashboard                                  # docs/dashboard.md's numbers
@@ -41,8 +41,9 @@ import uvicorn
 from app.db import RunLog
 from app.main import create_app
 from app.runs.loop import RunConfig
-from app.runs.record import WRITE_EVERY
+from app.runs.record import WRITE_EVERY, scene_range
 from app.runs.worker import WorkerSpec, run_worker
+from app.schema import connect
 from app.settings import Settings
 
 CHROMIUM = "/usr/bin/chromium"
@@ -143,22 +144,32 @@ def playback(browser, base: str, run_id: int, seconds: float) -> list[dict]:
     return results
 
 
-def follow_live(browser, base: str, api: httpx.Client, pace: float, seconds: float) -> dict:
+def follow_live(browser, base: str, api: httpx.Client, app, pace: float, seconds: float) -> dict:
+    """How far a tab following a paced live run is behind its newest recorded step: the step
+    its timeline last sent (read in this process, app/view/timeline.py) against the log's."""
     run = api.post(
         "/api/runs", json={"steps": 10_000_000, "evaluate_every": None, "pace": pace}
     ).json()
     page = browser.new_page(viewport={"width": 1366, "height": 768})
+    database = connect(app.state.settings.db_path, readonly=True)
     try:
         page.goto(f"{base}/viser/{run['id']}/")
-        until(lambda: (shown_step(page) or 0) > 0)
+
+        def timeline():
+            view = getattr(app.state, "scene_view", None)
+            found = [t for t in (view.timelines.values() if view else []) if t.run is not None]
+            return next((t for t in found if t.run["id"] == run["id"] and t.step), None)
+
+        watched = until(timeline)
         lags = []
         ended = time.monotonic() + seconds
         while time.monotonic() < ended:
-            newest = api.get(f"/api/runs/{run['id']}/scene", params={"count": 1}).json()["last"]
-            shown = shown_step(page) or 0
-            lags.append(max(0, newest - shown) / pace)
-            time.sleep(0.25)
+            span = scene_range(database, run["id"])
+            if span is not None and watched.step is not None:
+                lags.append(max(0, span[1] - watched.step) / pace)
+            time.sleep(0.1)
     finally:
+        database.close()
         page.close()
         api.post(f"/api/runs/{run['id']}/stop")
     return {
@@ -214,8 +225,9 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps({"run_steps": args.long_steps, "run_seconds": run_seconds}), flush=True)
         settings = Settings(db_path=path, data_dir=Path(folder), max_runs=2)
         port = free_port()
+        app = create_app(settings)
         server = uvicorn.Server(
-            uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning")
+            uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning")
         )
         thread = threading.Thread(target=server.run, daemon=True)
         thread.start()
@@ -229,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
                     summary["cold_load"] = cold_loads(browser, base, run_id, args.loads)
                     summary["playback"] = playback(browser, base, run_id, args.play_seconds)
                     summary["follow_live"] = follow_live(
-                        browser, base, api, args.live_pace, args.play_seconds * 2
+                        browser, base, api, app, args.live_pace, args.play_seconds * 2
                     )
                 finally:
                     browser.close()

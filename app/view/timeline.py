@@ -32,11 +32,11 @@ SPEEDS = {
 }
 FPS = 30.0
 """Most frames a second sent to one client."""
-LIVE_EVERY = 0.25
+LIVE_EVERY = 0.2
 """Seconds between reads of a live run's newest recorded step."""
 RUNS_EVERY = 3.0
 """Seconds between reads of the run list (for the picker)."""
-CATCH_UP = 0.5
+CATCH_UP = 0.25
 """Following live, a gap to the newest step is closed within about this many seconds."""
 TEXT_EVERY = 0.2
 """Seconds between updates of the text under the slider while playing."""
@@ -284,7 +284,8 @@ class Timeline:
             )
         else:
             span = f"recorded steps {record.first:,}–{record.last:,}"
-        self.status.content = f"**{run_label(run)}**, {run['status']}; {span}"
+        following = " · following live" if self.follow else ""
+        self.status.content = f"**{run_label(run)}**, {run['status']}; {span}{following}"
 
     def _refresh_live(self, db: Any) -> None:
         before = self.record.last
@@ -306,9 +307,12 @@ class Timeline:
         self.play.label = "❚❚ pause" if self.playing else "▶ play"
 
     def _set_follow(self, follow: bool) -> None:
+        changed = follow != self.follow
         self.follow = follow
         if self.follow_box.value != follow:
             self.follow_box.value = follow
+        if changed:
+            self._show_status()
         if follow and self.record is not None and self.record.last is not None:
             self.position = float(max(self.position, self.step or 0))
 

@@ -69,6 +69,15 @@ def watch_page(browser, server):
     return page, seen
 
 
+def address_is(query: str) -> str:
+    """A condition: the page's address is ``?query``, leaving out the view's step (the address
+    follows the step the view shows)."""
+    return (
+        "location.search.slice(1).split('&').filter((p) => !p.startsWith('step='))"
+        f".join('&') === '{query}'"
+    )
+
+
 def view_step(view) -> int | None:
     """The step viser's panel shows (in the dashboard's frame ``view``)."""
     found = re.search(r"^step ([\d,]+)$", view.locator("body").inner_text(), re.M)
@@ -104,13 +113,18 @@ def test_view_structure_reload_and_delete_on_finished_runs(server, launch_chromi
                 timeout=LONG,
             )
             page.click(f"#runs tbody tr[data-run-id='{first}'] td:nth-child(2)")
-            page.wait_for_function(f"location.search === '?run={first}'", timeout=LONG)
+            page.wait_for_function(
+                address_is(f"run={first}"),
+                timeout=LONG,
+            )
             page.wait_for_function(
                 f"document.getElementById('view-frame').getAttribute('src') === '/viser/{first}/'",
                 timeout=LONG,
             )
             assert page.get_attribute("#view-export", "href") == f"/api/runs/{first}/export.viser"
             page.frame_locator("#view-frame").locator("canvas").first.wait_for(timeout=LONG)
+            # the step the paused view shows is in the address (a reload opens it there)
+            page.wait_for_function("location.search.includes('step=6000')", timeout=LONG)
             page.screenshot(path=str(SCREENSHOT_DIR / "dashboard.png"))
             # viser's client draws its canvas every frame; with this machine's software WebGL
             # that starves the page (a click waits for two stable frames): hidden from here on,
@@ -138,7 +152,8 @@ def test_view_structure_reload_and_delete_on_finished_runs(server, launch_chromi
             # the selection and the compare set are in the address: a reload keeps them
             page.click(f"#runs tbody tr[data-run-id='{second}'] input[type=checkbox]")
             page.wait_for_function(
-                f"location.search === '?run={first}&compare={second}'", timeout=LONG
+                address_is(f"run={first}&compare={second}"),
+                timeout=LONG,
             )
             page.reload()
             page.wait_for_selector(f"#runs tbody tr.selected[data-run-id='{first}']", timeout=LONG)
@@ -160,7 +175,7 @@ def test_view_structure_reload_and_delete_on_finished_runs(server, launch_chromi
             assert smoothed[0] == raw[0] and smoothed[-1] == pytest.approx(_smoothed(raw, 0.5)[-1])
             page.check("#log-scale")
             page.wait_for_function(
-                f"location.search === '?run={first}&compare={second}&smooth=0.5&log=1'",
+                address_is(f"run={first}&compare={second}&smooth=0.5&log=1"),
                 timeout=LONG,
             )  # smoothing and log scale are in the address too
             for chart in ("chart-dbns", "chart-speed", "chart-actions"):
@@ -206,7 +221,10 @@ def test_view_structure_reload_and_delete_on_finished_runs(server, launch_chromi
             page.wait_for_selector(f"#runs tbody tr[data-run-id='{second}']", state="detached")
             with httpx.Client(base_url=server) as api:
                 assert api.get(f"/api/runs/{second}").status_code == 404
-            page.wait_for_function(f"location.search === '?run={first}&smooth=0.5'", timeout=LONG)
+            page.wait_for_function(
+                address_is(f"run={first}&smooth=0.5"),
+                timeout=LONG,
+            )
 
             # why no model, and the chain to qa(bang, 1), from the final checkpoint
             page.fill("#pairs-consequent", "h_x'->+")
@@ -242,6 +260,7 @@ def test_view_structure_reload_and_delete_on_finished_runs(server, launch_chromi
             assert {urlsplit(u).path for u in seen["websockets"]} == {
                 f"/viser/{second}",
                 f"/viser/{first}",
+                f"/viser/{first}/6000",  # the reload opened the view at the address's step
             }
             assert all(u.startswith(server.replace("http", "ws")) for u in seen["websockets"])
         finally:
@@ -278,7 +297,10 @@ def test_a_live_transfer_run_from_the_form_is_followed_repaced_and_stopped(
             assert (run["config"]["hidden"], run["config"]["reveal_at"]) == (["z_f", "bang"], 5000)
             assert run["config"]["params"]["max_plans"] == 4
             assert run["pace"] == 2000.0
-            page.wait_for_function("location.search === '?run=1'", timeout=LONG)
+            page.wait_for_function(
+                address_is("run=1"),
+                timeout=LONG,
+            )
 
             # a going run is followed live in the embedded viser view: its step moves on
             page.wait_for_function(
@@ -296,7 +318,10 @@ def test_a_live_transfer_run_from_the_form_is_followed_repaced_and_stopped(
             )
             points = page.evaluate("document.getElementById('chart-dbns').data[0].x.length")
             page.evaluate("Plotly.relayout('chart-dbns', {'xaxis.range': [0, 1234]})")
-            page.wait_for_function("location.search === '?run=1&zoom=0-1234'", timeout=LONG)
+            page.wait_for_function(
+                address_is("run=1&zoom=0-1234"),
+                timeout=LONG,
+            )
             page.wait_for_function(
                 f"document.getElementById('chart-dbns').data[0].x.length > {points}", timeout=LONG
             )
@@ -319,7 +344,7 @@ def test_a_live_transfer_run_from_the_form_is_followed_repaced_and_stopped(
                 wait_for(lambda: api.get("/api/runs/1").json()["pace"] is None, timeout=60)
             page.click("#runs tbody tr.selected button[data-action=stop]")
             page.wait_for_function(
-                "document.querySelector('#runs tbody tr.selected td:nth-child(3)')"
+                "document.querySelector('#runs tbody tr.selected td:nth-child(3)'"
                 ".textContent === 'stopped'",
                 timeout=LONG,
             )
@@ -347,7 +372,7 @@ def test_a_too_many_runs_message_goes_once_there_is_room(server, launch_chromium
             page.wait_for_selector("#hidden-vars input[value='bang']", timeout=LONG)
             page.click("#start-button")
             page.wait_for_function(
-                "document.getElementById('form-message').textContent.startsWith('429: ')",
+                "document.getElementById('form-message').textContent.startsWith('429: '",
                 timeout=LONG,
             )
             with httpx.Client(base_url=server) as api:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import httpx
 import pytest
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -28,7 +29,9 @@ def test_a_study_started_from_the_page_shows_its_figures(server, launch_chromium
     with sync_playwright() as playwright:
         browser = launch_chromium(playwright)
         try:
-            page = browser.new_page(viewport={"width": 1400, "height": 1600})
+            # wait_for_function compiles its condition with eval, which the page's CSP forbids
+            # (the policy itself: tests/app/test_service_headers.py)
+            page = browser.new_page(viewport={"width": 1400, "height": 1600}, bypass_csp=True)
             page.goto(f"{server}/static/study.html")
             for field, value in (
                 ("name", "page"),
@@ -65,6 +68,15 @@ def test_a_study_started_from_the_page_shows_its_figures(server, launch_chromium
                 assert traces >= 2, key  # both conditions
             rows = page.eval_on_selector_all("#summary table tr", "r => r.length")
             assert rows == 3 + 3  # reward table (header + 2 steps) and summary (header + 2)
+            # each agent is linked to its run on the dashboard
+            with httpx.Client(base_url=server) as api:
+                study_id = api.get("/api/studies").json()[0]["id"]
+                runs = api.get("/api/runs", params={"study_id": study_id}).json()
+            links = page.eval_on_selector_all(
+                "#study-agents a", "links => links.map(a => a.getAttribute('href'))"
+            )
+            assert sorted(links) == sorted(f"/?run={run['id']}" for run in runs)
+            assert len(links) == 2  # one agent per condition
             SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
             page.screenshot(path=str(SCREENSHOT), full_page=True)
         finally:
