@@ -1,5 +1,4 @@
-"""Marginal attribution: reliability, entropy and the choice of a new context variable
-(§4; paper §II-C, after Drescher's marginal attribution).
+"""Reliability and entropy of a DBN's counts over context values (§4, §5.1; paper §II-C).
 
 Counts are numpy arrays of trials and successes over context values.  A value with fewer
 than ``min_context_count`` trials does not count towards the best reliability.

@@ -282,3 +282,45 @@ def precursor_world(steps, seed, start=1):
         if f == 1.0 and rng.random() < 0.2:
             light = 1.0
         yield {"light": light, "w": w, "f": f}, {"u": u}
+
+
+@pytest.mark.parametrize(("already", "flushed"), [(0, 512), (100, 512), (255, 768)])
+def test_record_many_is_record_one_at_a_time(already, flushed):
+    """Trials replayed from the history in one call (§3) leave the DBN as one call per trial
+    would: the CPT, the candidate counts, the buffered samples and values in order, and the
+    trials still pending (so ``samples_written``, which says when a context is judged again)."""
+    rng = np.random.default_rng(4)
+    values = rng.integers(0, 3, size=(already + 600, 2))
+    readings = rng.normal(size=(already + 600, 1))
+    success = rng.random(already + 600) < 0.3
+    one, many = (DBN(0, MOTOR_UP, LIGHT_ON, 0, 2, 3, 1, 500, 0.75, 10) for _ in range(2))
+    for i in range(already + 600):
+        one.record((), values[i], readings[i], bool(success[i]))
+    for i in range(already):
+        many.record((), values[i], readings[i], bool(success[i]))
+    many.record_many((), values[already:], readings[already:], success[already:])
+    assert many.samples_written == one.samples_written == flushed
+    assert many.table() == one.table() == {(): (int(success.sum()), already + 600)}
+    assert np.array_equal(many.candidate_counts(), one.candidate_counts())
+    assert np.array_equal(many.filled_samples()[0], one.filled_samples()[0])
+    assert np.array_equal(many.filled_samples()[1], one.filled_samples()[1])
+    assert np.array_equal(many.filled_values(), one.filled_values())
+    assert many.samples_written == already + 600
+
+
+def test_estimate_keeps_its_marginals_current():
+    """The sub-context counts behind ``estimate`` (§6's Q from the model) follow each new
+    trial: a DBN asked along the way answers as one asked only at the end."""
+    rng = np.random.default_rng(7)
+    asked, fresh = (DBN(0, MOTOR_UP, LIGHT_ON, 0, 2, 3, 1, 50, 0.75, 10, 2) for _ in range(2))
+    asked.context = fresh.context = ("light", "noise")
+    cells = [(int(a), int(b)) for a, b in rng.integers(0, 3, size=(400, 2))]
+    wins = rng.random(400) < 0.4
+    for i, (cell, won) in enumerate(zip(cells, wins, strict=True)):
+        for dbn in (asked, fresh):
+            dbn.record(cell, np.array([cell[0], cell[1]]), np.array([0.0]), bool(won))
+        if i % 7 == 0:
+            asked.estimate((2, 9))  # an unseen cell: answered from its sub-contexts
+    for value in [(0, 0), (2, 9), (9, 1), (9, 9)]:
+        assert asked.estimate(value) == fresh.estimate(value)
+    assert round(fresh.estimate((9, 9)), 4) == round(reliability(wins.sum(), 400), 4)
