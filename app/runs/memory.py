@@ -29,18 +29,22 @@ BASE_BYTES = 300 * 2**20
 worlds, SQLite (measured about 130 MiB resident and 240 MiB of address space)."""
 HISTORY_ROW_BYTES = 16 * 8 + 2
 """One history row: up to 16 readings as float64 and two flags."""
-HISTORY_COPIES = 4
-"""The buffer, the evaluation's frozen copy, a learning step's in-order copy, a checkpoint's."""
-MAX_DBNS = 1000
+HISTORY_COPIES = 5
+"""The buffer, the evaluation's frozen copy, a learning step's in-order copy, a checkpoint's,
+and a learning step's replay table (value indices as int16 and the readings, from which new
+DBNs are counted, docs/algorithm.md §3)."""
+MAX_DBNS = 2000
 """DBNs an agent holds besides those of :data:`DBNS_PER_STEP`, for the estimate (the deletion
-rules of docs/algorithm.md §7 bound them: 652 at most in a 20 + 20 study of 150 000 steps)."""
+rules of docs/algorithm.md §7 bound them: 1 073–1 725 at 150 000 steps in 5 seeds of
+``qlap ladder``)."""
 DBNS_PER_STEP = 0.01
 """DBNs made per step that live until ``dbn_plan_deadline`` unless they become plans (§7):
 with the deadline past the run's steps, none is deleted for it."""
 DBN_FIXED_BYTES = 20 * 2**10
 """One DBN without its samples: its counts, tables and trials."""
-SAMPLE_ROW_BYTES = 16 * 4 + 8
-"""One landmark sample of a DBN: up to 16 readings as float32, its label and candidate row."""
+SAMPLE_ROW_BYTES = 16 * 4 + 32 * 2 + 8
+"""One buffered trial of a DBN: up to 16 readings as float32, up to 32 value indices as int16,
+its label and candidate row."""
 DBN_COPIES = 3
 """The agent's DBNs, the evaluation's frozen copy, a checkpoint's arrays."""
 CONTEXT_VALUES = 4
