@@ -86,8 +86,8 @@ class Settings:
     def memory_budget(self) -> int:
         """Most bytes one run may use: ``run_memory``, else a quarter of the machine's memory
         (at least 2 GiB where the machine has 4 GiB or more, so a small machine still runs the
-        defaults, estimated at 1.26 GiB); app/runs/memory.py estimates a run's need against it and limits its worker
-        to it."""
+        defaults, estimated at 1.26 GiB); app/runs/memory.py estimates a run's need against it
+        and limits its worker to it."""
         if self.run_memory:
             return self.run_memory
         total = machine_memory()

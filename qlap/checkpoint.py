@@ -1,4 +1,4 @@
-"""Checkpoints as ``path.json`` plus ``path.npz``: no pickle (docs/design.md; issue 4).
+"""Checkpoints as ``path.json`` plus ``path.npz``: no pickle (docs/design.md).
 
 The JSON part must be strict JSON (no ``NaN``/``Infinity``: :class:`qlap.events.Event` writes
 infinities as strings); the arrays go to a compressed ``.npz`` loaded with ``allow_pickle=False``

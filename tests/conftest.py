@@ -84,7 +84,7 @@ def serve_app() -> Iterator[Callable]:
         thread.join(30)
 
 
-# --- app (issue 5): settings in a temporary folder, a TestClient, waiting on the log -------
+# --- app: settings in a temporary folder, a TestClient, waiting on the log -------
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""Benchmark of the whole loop: world + agent, no evaluation, no checkpoints (issue 4, "Speed").
+"""Benchmark of the whole loop: world + agent, no evaluation, no checkpoints.
 
 Reports steps per second averaged over the run, resident memory at 50 000 and at the last step,
 and where the time goes: the world's step, the agent's ordinary steps, and its learning steps

@@ -1,4 +1,4 @@
-"""Benchmark of QLAP's model layer alone on a recorded babbling trace (issue 3, "Speed").
+"""Benchmark of QLAP's model layer alone on a recorded babbling trace.
 
     qlap bench model [--trace out/trace.npz] [--steps 50000] [--memory]
 

@@ -1,4 +1,4 @@
-"""Benchmark of the recorded scene (issue 20): what recording every step costs a run.
+"""Benchmark of the recorded scene: what recording every step costs a run.
 
 The same run (seed, steps, no evaluation, no 3D view, logged every ``--log-every`` steps) by
 the worker with and without the scene record, alternating (each first in every other pair),

@@ -1,4 +1,4 @@
-"""World steps per second with random motors (issue 2, "Speed").
+"""World steps per second with random motors.
 
 Measures the whole :meth:`sim.world.World.step` (motor parsing, physics, readings, block life
 cycle) in this process, and, for comparison, the bare physics of the same commands on the same

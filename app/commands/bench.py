@@ -23,7 +23,7 @@ from app.cli import CommandError
 
 
 def _bench_world(steps: int | None, seed: int) -> dict[str, Any]:
-    """World steps per second with random motors (issue 2, "Speed")."""
+    """World steps per second with random motors."""
     from app.bench.world import measure_world
 
     return measure_world(steps=steps or 20_000, seed=seed).as_dict()

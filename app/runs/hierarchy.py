@@ -1,5 +1,5 @@
 """The learned structure as a hierarchy to read: actions, their plans, each plan's DBN and the
-subaction it calls (issue 20, "the learned structure readable").
+subaction it calls.
 
 :func:`hierarchy` takes the structure a run logs (``Agent.structure()``: lists of actions,
 plans and DBNs that name each other) and nests it: each non-motor action with its plans; each

@@ -1,4 +1,4 @@
-"""Watch pace: a cap on a live run's steps per second, changeable while it runs (issue 20).
+"""Watch pace: a cap on a live run's steps per second, changeable while it runs.
 
 The cap is the run row's ``pace`` column (steps per second; empty or 0: as fast as it goes),
 set by ``POST /api/runs/{id}/pace``.  The worker's :class:`Pacer` reads it from the log at most

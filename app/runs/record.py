@@ -1,4 +1,4 @@
-"""The recorded scene of a run: every step's poses and what the agent was doing (issue 20).
+"""The recorded scene of a run: every step's poses and what the agent was doing.
 
 The worker's :class:`SceneRecorder` takes, after every step, the hand's centre, the block's
 pose and length and two flags (``bang``, a new block), and the exploration action and plan

@@ -1,5 +1,5 @@
 """The studies REST API (app/api/studies.py): start a tiny study, watch it land in the log,
-read its curves and CSV, and every error answered with a status, never a 500 (issue 6)."""
+read its curves and CSV, and every error answered with a status, never a 500."""
 
 import csv
 import io

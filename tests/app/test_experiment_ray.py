@@ -1,5 +1,5 @@
 """The Ray backend (app/studies/experiment.py): the tiny study on a local ``ray.init()`` gives the
-same numbers as the local process pool (issue 6, "Tests"; skipped when Ray is not installed)."""
+same numbers as the local process pool (skipped when Ray is not installed)."""
 
 import pytest
 

@@ -1,6 +1,6 @@
 """The experiment through the CLI (app/studies/experiment.py, `qlap experiment`, `qlap report`): a
 tiny study lands in the log, its report agrees with the log, the same seed gives the same numbers,
-and a study killed midway resumes to the same result (§9; issue 6, "Tests")."""
+and a study killed midway resumes to the same result (§9)."""
 
 import csv
 import os

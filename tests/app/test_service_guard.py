@@ -1,4 +1,4 @@
-"""Safe by default (app/api/guard.py, issue 21 finding 2): Host and Origin checks, JSON-only
+"""Safe by default (app/api/guard.py): Host and Origin checks, JSON-only
 bodies, the 1 MB body limit and the token, each with the answer a client gets."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""A service that holds (issue 21 findings 1, 3, 4, 9, 10): ids never reused, a log that cannot
+"""A service that holds: ids never reused, a log that cannot
 be written never leaves a run ``running`` nor kills the reaper, one process budget for runs and
 studies, resume in the same row, live-update streams bounded in size and number."""
 

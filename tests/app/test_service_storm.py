@@ -1,4 +1,4 @@
-"""A storm of live-update streams does not hurt the rest of the API (issue 21 finding 1): 200
+"""A storm of live-update streams does not hurt the rest of the API: 200
 clients on a live 2 000-row run, against ``qlap serve`` in its own process on 127.0.0.1.
 
 Slow (about half a minute): ``pytest -m slow tests/app/test_service_storm.py``.  ``STORM_CLIENTS``

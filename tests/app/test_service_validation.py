@@ -1,4 +1,4 @@
-"""Bad input is a 4xx, never a 500 (issue 21 findings 5, 7 and 9): bounded integers, no
+"""Bad input is a 4xx, never a 500: bounded integers, no
 booleans for integers, reveal_at within steps, params finite and in range, fields deduplicated,
 study keys, no server paths or tracebacks in answers, the schema's declared content types."""
 

@@ -1,5 +1,5 @@
 """The study page in a real browser (Debian's Chromium driven by Playwright): a tiny study is
-started from the page's form, and its four figures and summary table appear (issue 6)."""
+started from the page's form, and its four figures and summary table appear."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Bad input is clipped or refused with a clear error (issue 2, item 8)."""
+"""Bad input is clipped or refused with a clear error."""
 
 from __future__ import annotations
 

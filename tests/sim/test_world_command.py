@@ -1,4 +1,4 @@
-"""``qlap world`` and ``qlap bench world``: output, JSON, and bad input (issue 2, items 7-8)."""
+"""``qlap world`` and ``qlap bench world``: output, JSON, and bad input."""
 
 from __future__ import annotations
 
