@@ -97,13 +97,13 @@ def test_finished_run_exports_and_structure(client, wait_for):
     first, second = body["pairs"]
     assert (first["antecedent"], first["n_antecedent"], first["n_pair"]) == ("u_x→(0, +∞)", 46, 46)
     assert first["blockers"] == ["the DBN exists"]
-    assert first["verdict"] == "the DBN exists: DBN#6⟨∅ : u_x→(0, +∞) ⇒ h_x'→+⟩ brel 0.00"
+    assert first["verdict"] == "the DBN exists: DBN#6⟨∅ : u_x→(0, +∞) ⇒ h_x'→+⟩ brel 0.98, a plan"
     assert (second["antecedent"], second["probability"]) == ("h_y'→0", 0.2571)
     assert second["blockers"] == [
         "P(soon E2 | E1) < min_pair_lift · P(soon E2)",
         "restriction 1: E1 is not a motor event and not reliably predicted",
     ]
-    assert second["predictor"]["text"] == "DBN#2⟨∅ : u_y→(0, +∞) ⇒ h_y'→0⟩"
+    assert second["predictor"]["text"] == "DBN#12⟨h_y' : u_x→(−∞, 0) ⇒ h_y'→0⟩"
     for params, words in (
         ({"consequent": "bang->2"}, "its events on bang: bang→1"),
         ({}, "give a consequent or an antecedent (or both)"),

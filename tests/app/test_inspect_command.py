@@ -18,7 +18,16 @@ def test_inspect_json_on_the_world(capsys):
         "block_dbn_holds",
         "edge_holds",
     }
-    assert all(d["context"] == [] for d in summary["dbns"])  # created at 2000, not grown yet
+    # made at 2000 and counted from the history at once (docs/algorithm.md §3), so 3 of the 15
+    # already have a context: "u_x→− ⇒ h_y'→−" learned that it holds while u_y does
+    assert len(summary["dbns"]) == 15 and all(d["trials"] > 0 for d in summary["dbns"])
+    assert sorted(
+        (d["antecedent"], d["consequent"], d["context"]) for d in summary["dbns"] if d["context"]
+    ) == [
+        ("u_x→(−∞, 0)", "h_y'→−", ["u_y"]),
+        ("u_y→(0, +∞)", "h_y'→0", ["h_x'"]),
+        ("u_y→(0, +∞)", "y_tb'→0", ["h_x'"]),
+    ]
     assert any(
         d["antecedent"] == "u_x→(0, +∞)" and d["consequent"] == "h_x'→+" for d in summary["dbns"]
     )

@@ -25,7 +25,7 @@ def test_pairs_json_for_a_consequent(checkpoints, capsys):
     assert (motor["n_antecedent"], motor["n_pair"]) == (123, 119)
     assert motor["blockers"] == ["the DBN exists"]
     assert motor["dbn"]["text"] == "DBN#0⟨∅ : u_x→(0, +∞) ⇒ h_x'→+⟩"
-    assert len(data["pairs"]) == 3 and data["pairs_found"] == 27
+    assert len(data["pairs"]) == 3 and data["pairs_found"] == 33
     assert all(p["consequent"] == "h_x'→+" for p in data["pairs"])
     probabilities = [p["probability"] for p in data["pairs"]]
     assert probabilities == sorted(probabilities, reverse=True)

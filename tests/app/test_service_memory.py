@@ -69,7 +69,7 @@ def test_sizes_and_the_budget_setting():
     import os
 
     total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    assert default == max(total // 4, min(total // 2, GIB))
+    assert default == max(total // 4, min(total // 2, 2 * GIB))
     for bad, message in (
         ("much", "QLAP_RUN_MEMORY must be a size like 4G, 512M or 1000000, not 'much'"),
         ("100M", "QLAP_RUN_MEMORY must be at least 512M, not '100M'"),
@@ -81,16 +81,17 @@ def test_sizes_and_the_budget_setting():
 
 
 def test_the_event_landmark_lead_at_its_largest_is_counted():
-    params = Params().with_overrides({"event_landmark_lead": 40_000})  # = history_steps
+    params = Params().with_overrides({"event_landmark_lead": 150_000})  # = history_steps
     with pytest.raises(MemoryBudgetExceeded) as refused:
-        check_budget(RunConfig(params=params), GIB)
+        check_budget(RunConfig(params=params), 2 * GIB)
     assert refused.value.field == "params.event_landmark_lead"
 
 
-def test_the_defaults_fit_a_small_budget():
-    assert estimate(RunConfig()) < GIB
-    assert check_budget(RunConfig(), GIB) == estimate(RunConfig())
-    assert check_budget(RunConfig(steps=100_000_000), GIB) == estimate(RunConfig())
+def test_the_defaults_fit_the_smallest_default_budget():
+    # a machine of 4 GiB gives a run 2 GiB (app/settings.py); the defaults need less
+    assert estimate(RunConfig()) < 2 * GIB
+    assert check_budget(RunConfig(), 2 * GIB) == estimate(RunConfig())
+    assert check_budget(RunConfig(steps=100_000_000), 2 * GIB) == estimate(RunConfig())
 
 
 MEMORY_FIELDS = [

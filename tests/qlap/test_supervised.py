@@ -52,13 +52,21 @@ def test_the_batch_gives_each_variables_answer_as_alone():
     labels = ((x[:, 0] > 0.5) | (x[:, 2] < -1.0)).astype(np.int8)
     groups = rng.integers(0, 3, size=n)
     positions = [np.array([-1.0, 0.0, 0.5, 1.0]), np.array([]), np.array([-1.0, 1.5])]
-    batch = best_refinements_batch(groups, x, labels, positions, 10, [0.4, 0.0, 0.0])
-    for v in range(3):
-        alone = (
-            best_refinements(groups, x[:, v], labels, positions[v], 10, [0.4, 0.0, 0.0][v])
-            if len(positions[v])
-            else (None, None)
-        )
-        assert batch[v] == alone
+    separations = [0.4, 0.0, 0.0]
+    batch = best_refinements_batch(groups, x, labels, positions, 10, separations)
     assert batch[0][0].cuts == (0.5,)
-    assert batch[2][1].cuts == (-1.0, 1.5)
+    assert batch[1] == (None, None)
+    assert batch[2][0].cuts == (-1.0,) and batch[2][1].cuts == (-1.0, 1.5)
+    # a column's answer does not depend on the others it is batched with (padding, order)
+    for v in (0, 2):
+        alone = best_refinements(groups, x[:, v], labels, positions[v], 10, separations[v])
+        assert batch[v] == alone
+        swapped = best_refinements_batch(
+            groups,
+            x[:, [2 - v, v]],
+            labels,
+            [positions[2 - v], positions[v]],
+            10,
+            [separations[2 - v], separations[v]],
+        )
+        assert swapped[1] == alone
