@@ -344,13 +344,15 @@ def test_a_live_transfer_run_from_the_form_is_followed_repaced_and_stopped(
                 wait_for(lambda: api.get("/api/runs/1").json()["pace"] is None, timeout=60)
             page.click("#runs tbody tr.selected button[data-action=stop]")
             page.wait_for_function(
-                "document.querySelector('#runs tbody tr.selected td:nth-child(3)'"
+                "document.querySelector('#runs tbody tr.selected td:nth-child(3)')"
                 ".textContent === 'stopped'",
                 timeout=LONG,
             )
             assert seen["errors"] == []
             assert seen["failed"] == []
-            assert all(u.startswith(server + "/") for u in seen["requests"])
+            # nothing leaves the server: its own URLs, and blobs it made (viser's client workers)
+            own = (server + "/", "blob:" + server + "/")
+            assert [u for u in seen["requests"] if not u.startswith(own)] == []
         finally:
             browser.close()
 
@@ -372,7 +374,7 @@ def test_a_too_many_runs_message_goes_once_there_is_room(server, launch_chromium
             page.wait_for_selector("#hidden-vars input[value='bang']", timeout=LONG)
             page.click("#start-button")
             page.wait_for_function(
-                "document.getElementById('form-message').textContent.startsWith('429: '",
+                "document.getElementById('form-message').textContent.startsWith('429: ')",
                 timeout=LONG,
             )
             with httpx.Client(base_url=server) as api:

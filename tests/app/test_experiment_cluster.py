@@ -89,6 +89,7 @@ def _max_step(path: Path, name: str) -> int:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)  # two studies and a Ray cluster of two nodes on a 2-core machine
 def test_a_study_on_two_nodes_equals_the_process_pool_and_survives_a_killed_worker(tmp_path):
     if not Path("/proc/self/fd").is_dir():
         pytest.skip("needs /proc to see which processes hold the log")
