@@ -225,13 +225,7 @@ class Bodies:
         if handle is None or before is None or before.size != box.size:
             if handle is not None:
                 handle.remove()
-            self._handles[name] = self.scene.add_box(
-                f"{self.prefix}/{name}",
-                color=box.colour,
-                dimensions=box.size,
-                position=box.centre,
-                wxyz=box.rotation,
-            )
+            self._handles[name] = self._add_box(f"{self.prefix}/{name}", box, wxyz=box.rotation)
         else:
             if before.centre != box.centre:
                 handle.position = box.centre
@@ -240,6 +234,12 @@ class Bodies:
             if before.colour != box.colour:
                 handle.color = box.colour
         self._shown[name] = box
+
+    def _add_box(self, path: str, box: Box, **options):
+        """A new box in the scene at ``path``, with ``box``'s colour, size and centre."""
+        return self.scene.add_box(
+            path, color=box.colour, dimensions=box.size, position=box.centre, **options
+        )
 
     def _put_planes(self, planes: list[Box]) -> None:
         for index, box in enumerate(planes):
@@ -257,11 +257,9 @@ class Bodies:
             else:
                 if handle is not None:
                     handle.remove()
-                self._planes[index] = self.scene.add_box(
+                self._planes[index] = self._add_box(
                     f"{self.prefix}/landmarks/{index}",
-                    color=box.colour,
-                    dimensions=box.size,
-                    position=box.centre,
+                    box,
                     opacity=LANDMARK_OPACITY,
                     cast_shadow=False,
                     receive_shadow=False,
