@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qlap.actions import Action
+from qlap.events import Event
 from qlap.params import Params
 
 EXPLORATION = "exploration"
@@ -124,6 +125,23 @@ class Babbler:
         """A policy: the reading is not looked at."""
         return self.commands()
 
+    def to_dict(self) -> dict:
+        return {
+            "motors": list(self.motors),
+            "seed": self.seed,
+            "rng": self.rng.bit_generator.state,
+            "t": self.t,
+            "babble": None if self.babble is None else self.babble.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict, params: Params) -> Babbler:
+        babbler = cls(data["motors"], params, int(data["seed"]))
+        babbler.rng.bit_generator.state = data["rng"]
+        babbler.t = int(data["t"])
+        babbler.babble = None if data["babble"] is None else Babble.from_dict(data["babble"])
+        return babbler
+
 
 def choose_action(actions: Sequence[Action], params: Params, rng: np.random.Generator) -> Action:
     """The action to practise among ``actions`` (non-empty, non-motor), by ``action_choice``."""
@@ -137,6 +155,32 @@ def choose_action(actions: Sequence[Action], params: Params, rng: np.random.Gene
     raise UnknownActionChoice(
         f"action_choice must be 'random' or 'iac', not {params.action_choice!r}"
     )
+
+
+class Exploration:
+    """What an agent explores with (§8, §9), owned here: the running babble, the previous one
+    (motors still holding its values keep them), the call counters; for a frozen agent its
+    task, the seed of its babbling and the babbler of the current evaluation episode.  The call
+    stack (:class:`qlap.calls.CallStack`) starts and ends babbles and counts calls in it."""
+
+    def __init__(
+        self,
+        counters: CallCounters | None = None,
+        task: Event | None = None,
+        babble_seed: int = 0,
+        episode_babbler: Babbler | None = None,
+    ) -> None:
+        self.babble: Babble | None = None
+        """The running babble, if the exploration action is one."""
+        self.last_babble: Babble | None = None
+        """The previous babble (its motors' holds carry over to the next, §8)."""
+        self.counters = CallCounters() if counters is None else counters
+        self.task = task
+        """A frozen agent's task: the action it calls again and again (§9); None: it babbles."""
+        self.babble_seed = int(babble_seed)
+        """The seed of a frozen agent's episode babblers (the evaluation baseline's)."""
+        self.episode_babbler = episode_babbler
+        """A frozen agent's babbler for this evaluation episode, if one was begun."""
 
 
 @dataclass

@@ -7,19 +7,22 @@ or persistent), runs the deletion rules of §7 with their cascades (a deleted DB
 plan, an action without plans goes, a frame of the call stack that lost its plan ends), and
 keeps motor actions in step with the motors' landmarks.
 
-It reads and writes the agent's ``model``, ``params``, ``actions``, ``plans``, ``stack`` and
-``deletions``; it is a mixin, never used alone.
+It owns the actions, the plans and the deletion counts; it is given the model and the
+parameters (:class:`Planning`'s constructor).
 """
 
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
+from typing import TYPE_CHECKING
 
 from qlap import deletion
-from qlap.actions import Action
+from qlap.actions import CLOSED, Action
 from qlap.events import Event
+from qlap.landmarks import LandmarkChange
 from qlap.options import Plan
+from qlap.params import Params
 from qlap.qualitative import (
     DIRECTION,
     DIRECTION_ZERO,
@@ -27,9 +30,57 @@ from qlap.qualitative import (
 )
 from qlap.replay import Replay
 
+if TYPE_CHECKING:
+    from qlap.model import Model
+
+DELETION_CAUSES = ("closed_action", "stale", "unreliable", "landmark", "cascade")
+"""Why DBNs were deleted, counted in :attr:`Planning.deletions` (§7 rules a, b, c; §5;
+cascades)."""
+
 
 class Planning:
-    def _delete(self, t: int, history: Callable[[], Replay] | None = None) -> None:
+    """The learned structure of an agent (§6, §7): its actions, its plans and the count of its
+    deletions by cause, owned here.  It is given the model (whose DBNs the plans are made of,
+    and which it deletes DBNs from) and the parameters; it never touches the call stack: after
+    any change the agent has the call stack drop the frames whose plan or action is gone
+    (:meth:`qlap.calls.CallStack.validate`)."""
+
+    def __init__(
+        self,
+        model: Model,
+        params: Params,
+        actions: dict[Event, Action] | None = None,
+        plans: dict[int, Plan] | None = None,
+        deletions: dict[str, int] | None = None,
+    ) -> None:
+        self.model = model
+        self.params = params
+        self.actions: dict[Event, Action] = {} if actions is None else actions
+        """Every action by its goal event, motor actions included (§6)."""
+        self.plans: dict[int, Plan] = {} if plans is None else plans
+        """Every plan by the id of its DBN (§6)."""
+        self.deletions: dict[str, int] = (
+            dict.fromkeys(DELETION_CAUSES, 0) if deletions is None else deletions
+        )
+        """DBNs deleted so far, by cause (:data:`DELETION_CAUSES`)."""
+
+    def is_closed(self, event: Event) -> bool:
+        """True when the action ``qa(event)`` exists and is closed (§3 rule 5, §6)."""
+        action = self.actions.get(event)
+        return action is not None and action.status(self.params) == CLOSED
+
+    def sorted_actions(self) -> list[Action]:
+        """The actions in the order of their goals."""
+        return [self.actions[g] for g in sorted(self.actions)]
+
+    def action(self, name: str) -> Action | None:
+        """The action called ``name`` (see :func:`qlap.actions.action_name`), if it exists."""
+        for action in self.actions.values():
+            if action.name == name:
+                return action
+        return None
+
+    def delete(self, t: int, history: Callable[[], Replay] | None = None) -> None:
         """The three deletion rules of §7, with their cascades."""
         dbns, params = self.model.dbns, self.params
         for dbn_id in deletion.unused_dbns_of_closed_actions(dbns, self.actions, params):
@@ -39,16 +90,16 @@ class Planning:
         for plan_id in deletion.unreliable_plans(dbns, self.plans, self.actions, params):
             self._remove_plan(plan_id, "unreliable")
         if params.persistent_contexts and params.reachable_contexts_only:
-            for plan_id in self._unreachable_plans(history):
+            for plan_id in self.unreachable_plans(history):
                 self._remove_plan(plan_id, "unreliable")
 
-    def _unreachable_plans(self, history: Callable[[], Replay] | None = None) -> list[int]:
+    def unreachable_plans(self, history: Callable[[], Replay] | None = None) -> list[int]:
         """With ``persistent_contexts``: plans of non-closed actions whose DBN's best context
         value (the highest rel over values with ``min_context_count`` trials) cannot be
         brought about (:meth:`_reachable_value`): contexts keep growing after a DBN became a
         plan, and "the block in the air" may come in only then.  ``history()``: the learning
         step's history table (default: built here)."""
-        history = history or self._history_table()
+        history = history or self.history_table()
         doomed = []
         plans = dict(sorted(self.plans.items()))
         for plan_id, _, dbn in deletion.judged_plans(
@@ -62,7 +113,7 @@ class Planning:
                 doomed.append(plan_id)
         return doomed
 
-    def _apply_landmark_change(self, change) -> None:
+    def apply_landmark_change(self, change: LandmarkChange, motors: Iterable[str], t: int) -> None:
         """Delete what a split interval invalidated; restart plans whose states shifted (§5)."""
         for event in sorted(change.invalidated):
             if event in self.actions:
@@ -72,12 +123,12 @@ class Planning:
                 self._remove_plan(plan.dbn_id, "landmark")
             elif set(plan.context) & set(change.variables):
                 plan.reset(plan.context)
-        self._sync_motor_actions()
-        self._sync_plans()
+        self.sync_motor_actions(motors, t)
+        self.sync_plans()
 
-    def _make_plans(self, t: int, history: Callable[[], Replay] | None = None) -> None:
+    def make_plans(self, t: int, history: Callable[[], Replay] | None = None) -> None:
         """Turn sufficiently deterministic DBNs into plans, under restriction 2 (§6)."""
-        history = history or self._history_table()
+        history = history or self.history_table()
         for dbn_id in sorted(self.model.dbns):
             dbn = self.model.dbns[dbn_id]
             if dbn_id in self.plans or not dbn.sufficiently_deterministic:
@@ -87,7 +138,7 @@ class Planning:
                 continue
             if not self._achievable(dbn.antecedent):
                 continue
-            if self.params.reachable_contexts_only and not self._reachable_context(dbn, history):
+            if self.params.reachable_contexts_only and not self.reachable_context(dbn, history):
                 continue
             if action is None:
                 action = Action(dbn.consequent, motor=False, created_at=t)
@@ -98,7 +149,7 @@ class Planning:
             self.plans[dbn_id] = plan
             action.plans.append(dbn_id)
 
-    def _reachable_context(self, dbn, replay: Callable[[], Replay] | None = None) -> bool:
+    def reachable_context(self, dbn, replay: Callable[[], Replay] | None = None) -> bool:
         """Some context value in which the DBN is sufficiently deterministic can be brought
         about: each of its directions of change is 0 or has an action (``reachable_contexts_only``).
         "The block is already falling" (``z_f'`` = −) is no context a plan can set up.  With
@@ -106,7 +157,7 @@ class Planning:
         persists (:meth:`Replay.longest_run` ≥ ``persistent_context_steps``): "the block in
         the air" is neither.  ``replay()`` gives the learning step's history table (default:
         built here)."""
-        replay = replay or self._history_table()
+        replay = replay or self.history_table()
         for value in self._deterministic_values(dbn):
             if all(
                 self._reachable_value(name, index, replay)
@@ -115,12 +166,12 @@ class Planning:
                 return True
         return False
 
-    def _history_table(self) -> Callable[[], Replay]:
+    def history_table(self) -> Callable[[], Replay]:
         """The history table under the current landmarks, built on the first call only."""
         return functools.cache(lambda: Replay.of(self.model))
 
     def _reachable_value(self, name: str, index: int, replay: Callable[[], Replay]) -> bool:
-        """One context variable's value, as :meth:`_reachable_context` reads it."""
+        """One context variable's value, as :meth:`reachable_context` reads it."""
         model = self.model
         kind = model.variables[name].kind
         if kind == DIRECTION:
@@ -146,7 +197,7 @@ class Planning:
         action = self.actions.get(antecedent)
         return action is not None and action.reliably_achievable(self.params)
 
-    def _sync_plans(self) -> None:
+    def sync_plans(self) -> None:
         """Drop plans whose DBN is gone; restart Q tables whose DBN's context changed."""
         for plan_id in [p for p in self.plans if p not in self.model.dbns]:
             self._remove_plan(plan_id)
@@ -154,19 +205,19 @@ class Planning:
             context = tuple(self.model.dbns[plan.dbn_id].context)
             if context != plan.context:
                 plan.reset(context)
-        self._validate_stack()
 
-    def _sync_motor_actions(self) -> None:
-        """One motor action per value of every motor variable (§6), after any landmark change."""
+    def sync_motor_actions(self, motors: Iterable[str], t: int) -> None:
+        """One motor action per value of every motor variable (§6), after any landmark change;
+        a new one is created at ``t``."""
         wanted = set()
-        for name in self.motors:
+        for name in motors:
             variable = self.model.variables[name]
             wanted.update(self.model.event_for(name, i) for i in range(variable.size))
         for goal in [g for g, a in self.actions.items() if a.motor and g not in wanted]:
             self._remove_action(goal)
         for goal in sorted(wanted):
             if goal not in self.actions:
-                self.actions[goal] = Action(goal, motor=True, created_at=self.t)
+                self.actions[goal] = Action(goal, motor=True, created_at=t)
 
     # --- deletion cascades -------------------------------------------------------------------
 
@@ -194,7 +245,6 @@ class Planning:
             action.plans.remove(plan_id)
             if not action.plans and not action.motor:
                 self._remove_action(plan.goal)
-        self._validate_stack()
 
     def _remove_action(self, goal: Event) -> None:
         """Delete an action: out of every plan's subactions; plans that need it go (§7)."""
@@ -209,13 +259,3 @@ class Planning:
             else:
                 for row in plan.q.values():
                     row.pop(goal, None)
-        self._validate_stack()
-
-    def _validate_stack(self) -> None:
-        """Abort the frames from the lowest one whose plan or action no longer exists."""
-        for i, frame in enumerate(self.stack):
-            if frame.plan_id not in self.plans or frame.goal not in self.actions:
-                del self.stack[i:]
-                if self.stack:
-                    self.stack[-1].pending = None
-                return

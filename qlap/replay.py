@@ -46,7 +46,7 @@ class Replay:
             variable = model.variables[name]
             x = readings.get(variable.source, missing)
             column = model.column[name]
-            if variable.source in model._replaceable:
+            if variable.source in model.replaceable:
                 fresh[:, column] = replaced
             if variable.kind == DIRECTION:
                 change = np.diff(x, prepend=np.nan)

@@ -64,9 +64,9 @@ def babble(rng: np.random.Generator, motors: Sequence[str], params) -> Iterator[
 
 def learning_step(model, t: int) -> None:
     """The model's part of the learning step, in the agent's order (§8)."""
-    model.learn_dbns(t, lambda event: False)
-    model.learn_landmarks(t)
-    model.grow_contexts(t)
+    model.discovery.learn_dbns(t, lambda event: False)
+    model.landmark_learning.learn_landmarks(t)
+    model.contexts.grow_contexts(t)
 
 
 def world_stream(seed: int, steps: int, params) -> Iterator[tuple[dict | None, object]]:

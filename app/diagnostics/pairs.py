@@ -72,7 +72,7 @@ def judge(
         if pair.successes < min_successes:
             continue
         e1, e2 = model.events[pair.antecedent], model.events[e2_id]
-        blockers = model.pair_blockers(pair, e1, e2, predicted, agent.is_closed)
+        blockers = model.discovery.pair_blockers(pair, e1, e2, predicted, agent.is_closed)
         row: dict[str, Any] = {
             "antecedent": str(e1),
             "consequent": str(e2),

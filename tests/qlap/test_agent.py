@@ -6,6 +6,7 @@ model) so the action layer is tested on a fixed qualitative representation, and 
 period and the babbling phase are scaled down.
 """
 
+import json
 import math
 from dataclasses import replace
 
@@ -137,7 +138,7 @@ def _stale_pairs_created_again(**variant):
     agent = Agent(Line.variables, replace(FAST, dbn_plan_deadline=3000, **variant), seed=1)
     stale, again = set(), set()
     model = agent.model
-    remove, create = model.remove_dbn, model._create_dbn
+    remove, create = model.remove_dbn, model.create_dbn
 
     def removed(dbn_id, retire=False):
         dbn = model.dbns.get(dbn_id)
@@ -150,7 +151,7 @@ def _stale_pairs_created_again(**variant):
             again.add((antecedent, consequent))
         return create(antecedent, consequent, t)
 
-    model.remove_dbn, model._create_dbn = removed, created
+    model.remove_dbn, model.create_dbn = removed, created
     live(agent, Line(), 12_000)
     return stale, again, set(model.retired)
 
@@ -250,7 +251,7 @@ def _deterministic_dbn(
 ):
     """A DBN ⟨∅ : antecedent ⇒ consequent⟩ whose CPT holds the given counts."""
     model = agent.model
-    dbn = model._create_dbn(antecedent, consequent, agent.t)
+    dbn = model.create_dbn(antecedent, consequent, agent.t)
     values = np.zeros(len(model.order), dtype=np.int64)
     continuous = np.full(len(model.learnable), np.nan)
     for i in range(trials):
@@ -312,13 +313,18 @@ def test_rest_ends_the_wait_of_a_plan_pressed_against_the_end(
     """qa(x', (0, +∞)) called with the point stuck at the end: u > 0 moves nothing. The plan
     waits out plan_timeout, or with rest_ends_wait gives up soon_window steps after it set u."""
     grown[0].save(tmp_path / "agent")
+    saved = tmp_path / "agent.json"
+    data = json.loads(saved.read_text())
+    data["params"]["rest_ends_wait"] = data["model"]["params"]["rest_ends_wait"] = rest_ends_wait
+    saved.write_text(json.dumps(data))
     agent = Agent.load(tmp_path / "agent")
-    agent.params = replace(agent.params, rest_ends_wait=rest_ends_wait)
+    assert agent.params.rest_ends_wait is rest_ends_wait
     world = Pinned()
     world.x = 6.0
     reading = live(agent, world, 30, world.step({"u": 0.0}))  # everything at rest
-    agent.stack, agent.babble = [], None
-    agent._call(X_UP, agent.t, agent.t + 1000, "exploration")
+    agent.calls.stack.clear()  # nothing running
+    agent.exploration.babble = None
+    agent.calls.call(X_UP, agent.t, agent.t + 1000, "exploration")
     lived = 0
     while agent.stack and agent.stack[0].goal == X_UP:
         reading = world.step(agent.step(reading))
@@ -339,7 +345,7 @@ def _plan_starts(params, steps=20000, seed=5):
     """The backed-off rel (DBN.estimate) of every plan start's context value in the line world."""
     agent = Agent(Line.variables, params, seed=seed)
     seen = []
-    call = agent._call
+    call = agent.calls.call
 
     def watched(goal, t, deadline, kind):
         call(goal, t, deadline, kind)
@@ -347,10 +353,10 @@ def _plan_starts(params, steps=20000, seed=5):
         seen.append(agent.model.dbns[frame.plan_id].estimate(frame.start_state))
         antecedent = agent.plans[frame.plan_id].antecedent
         if not agent.actions[antecedent].motor:
-            holding.append(agent._holds(antecedent))
+            holding.append(agent.calls.holds(antecedent))
 
     holding = []
-    agent._call = watched
+    agent.calls.call = watched  # type: ignore[method-assign]
     live(agent, Line(), steps)
     agent.holding_starts = holding
     return agent, seen

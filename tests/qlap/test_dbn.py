@@ -53,9 +53,9 @@ def drive(model, stream, start=1, learn=False):
         model.sense(t, reading)
         model.act(t, motors)
         if learn and t % model.params.learning_period == 0:
-            model.learn_dbns(t)
-            model.learn_landmarks(t)
-            model.grow_contexts(t)
+            model.discovery.learn_dbns(t)
+            model.landmark_learning.learn_landmarks(t)
+            model.contexts.grow_contexts(t)
     return model
 
 
@@ -65,7 +65,7 @@ def pairs(model):
 
 def test_follower_creates_dbn_independent_and_unpredicted_antecedents_do_not():
     model = drive(Model(SPECS, Params()), light_world(2000, seed=1))
-    created = model.learn_dbns(2000)
+    created = model.discovery.learn_dbns(2000)
     found = pairs(model)
     assert (MOTOR_UP, LIGHT_ON) in found
     assert all(d.context == () and d.created_at == 2000 for d in created)
@@ -73,22 +73,22 @@ def test_follower_creates_dbn_independent_and_unpredicted_antecedents_do_not():
     assert (C_ON, D_ON) not in found  # c→1 is neither a motor event nor reliably predicted
     # counted from the history at once, the motor DBNs of the light are reliable already, so
     # light→1 and light→0 may now be antecedents (restriction 1); no pair is made twice (rule 3)
-    again = model.learn_dbns(2000)
+    again = model.discovery.learn_dbns(2000)
     assert {d.antecedent for d in again} == {LIGHT_ON, Event("light", 0.0, 0.0)}
     assert not pairs(model) - found - {(d.antecedent, d.consequent) for d in again}
     assert not found & {(d.antecedent, d.consequent) for d in again}
-    assert model.learn_dbns(2000) == []
+    assert model.discovery.learn_dbns(2000) == []
 
 
 def test_closed_action_blocks_dbn_creation():
     model = drive(Model(SPECS, Params()), light_world(2000, seed=1))
-    model.learn_dbns(2000, closed=lambda event: event == LIGHT_ON)
+    model.discovery.learn_dbns(2000, closed=lambda event: event == LIGHT_ON)
     assert (MOTOR_UP, LIGHT_ON) not in pairs(model)
 
 
 def test_reliably_predicted_antecedent_allows_a_dbn():
     model = drive(Model(SPECS, Params()), light_world(2000, seed=1))
-    model.learn_dbns(2000)
+    model.discovery.learn_dbns(2000)
     drive(model, light_world(2000, seed=2), start=2001)
     dbn = model.dbn_for(MOTOR_UP, LIGHT_ON)
     assert dbn.sufficiently_deterministic
@@ -100,11 +100,11 @@ def test_reliably_predicted_antecedent_allows_a_dbn():
 def test_context_variable_found_on_the_buffered_trials():
     params = Params()
     model = drive(Model(SPECS, params), light_world(4000, seed=3, light_needs_w=True))
-    model.learn_dbns(4000)
+    model.discovery.learn_dbns(4000)
     dbn = model.dbn_for(MOTOR_UP, LIGHT_ON)
     assert dbn is not None and not dbn.sufficiently_deterministic
     drive(model, light_world(4000, seed=4, light_needs_w=True), start=4001)
-    grown, _ = model.grow_contexts(8000)
+    grown, _ = model.contexts.grow_contexts(8000)
     assert dbn in grown
     assert dbn.context == ("w",)
     # light→0 after u→(−∞, 0) can only happen when the light is on: its own variable helps
@@ -118,9 +118,9 @@ def test_context_variable_found_on_the_buffered_trials():
 
 def test_context_value_and_trials_follow_the_model():
     model = drive(Model(SPECS, Params()), light_world(4000, seed=3, light_needs_w=True))
-    model.learn_dbns(4000)
+    model.discovery.learn_dbns(4000)
     drive(model, light_world(4000, seed=4, light_needs_w=True), start=4001)
-    model.grow_contexts(8000)
+    model.contexts.grow_contexts(8000)
     dbn = model.dbn_for(MOTOR_UP, LIGHT_ON)
     assert dbn.context_value(model) == (model.value("w"),)
     table = dbn.table()
@@ -132,11 +132,11 @@ def test_context_grows_to_at_most_the_maximum_size():
     model = drive(
         Model(SPECS, Params(max_context_size=1)), light_world(4000, seed=3, light_needs_w=True)
     )
-    model.learn_dbns(4000)
+    model.discovery.learn_dbns(4000)
     drive(model, light_world(4000, seed=4, light_needs_w=True), start=4001)
-    model.grow_contexts(8000)
+    model.contexts.grow_contexts(8000)
     drive(model, light_world(4000, seed=5, light_needs_w=True), start=8001)
-    assert model.grow_contexts(12000)[0] == []
+    assert model.contexts.grow_contexts(12000)[0] == []
     assert model.dbn_for(MOTOR_UP, LIGHT_ON).context == ("w",)
 
 

@@ -78,10 +78,10 @@ def drive(model, stream, start=1):
 
 def test_success_above_two_gives_a_context_landmark_near_two():
     model = drive(Model(THRESHOLD_SPECS, Params()), threshold_world(2000, seed=0))
-    model.learn_dbns(2000)
+    model.discovery.learn_dbns(2000)
     assert model.dbn_for(MOTOR_UP, LIGHT_ON) is not None
     drive(model, threshold_world(4000, seed=1), start=2001)
-    change = model.learn_landmarks(6000)
+    change = model.landmark_learning.learn_landmarks(6000)
     assert [name for name, _ in change.added] == ["x"]
     assert change.added[0][1] == pytest.approx(2.0, abs=0.1)
     assert change.cuts[0].mechanism == "context"
@@ -93,28 +93,28 @@ def test_crossing_that_predicts_an_event_gives_an_event_landmark():
     model = drive(Model(BELL_SPECS, Params()), bell_world(6000, seed=0))
     cuts = []
     for _ in range(5):
-        cuts += model.learn_landmarks(6000).cuts
+        cuts += model.landmark_learning.learn_landmarks(6000).cuts
     bells = [c for c in cuts if c.detail.startswith("bell→") and " up " in c.detail]
     assert [c.mechanism for c in bells] == ["event"]
     assert bells[0].value == pytest.approx(6.0, abs=0.3)
     # the walls at 0 and 10 turn p around: real distinctions too, one per period at most,
     # each where p passes on its way to the wall, before it turns (§5)
     assert sorted(round(c.value) for c in cuts) == [1, 6, 9]
-    assert model.learn_landmarks(6000).added == []  # every event is explained now
+    assert model.landmark_learning.learn_landmarks(6000).added == []  # every event is explained now
 
 
 def test_landmark_split_deletes_dbns_on_the_interval_and_recounts_contexts_from_the_buffer():
     model = Model(THRESHOLD_SPECS, Params())
     model.add_landmark("x", 2.0)
     drive(model, threshold_world(2000, seed=0))
-    model.learn_dbns(2000)
+    model.discovery.learn_dbns(2000)
     on_split = model.dbn_for(MOTOR_UP, Event("x'", 0.0, 0.0))
     drive(model, threshold_world(4000, seed=1), start=2001)
-    model.grow_contexts(6000)
+    model.contexts.grow_contexts(6000)
     dbn = model.dbn_for(MOTOR_UP, LIGHT_ON)
     assert dbn.context == ("x",)
     assert dbn.rel((0,)) < 0.1 < 0.9 < dbn.rel((2,))
-    model.learn_dbns(6000)
+    model.discovery.learn_dbns(6000)
     x_dbns = [
         d for d in model.dbns.values() if Event("x", 2.0, math.inf) in (d.antecedent, d.consequent)
     ]

@@ -38,9 +38,9 @@ def run(model, stream, start=1, period=500):
         events.append([str(e) for e in model.sense(t, reading)])
         events.append([str(e) for e in model.act(t, motors)])
         if t % period == 0:
-            model.learn_dbns(t)
-            model.learn_landmarks(t)
-            model.grow_contexts(t)
+            model.discovery.learn_dbns(t)
+            model.landmark_learning.learn_landmarks(t)
+            model.contexts.grow_contexts(t)
     return events
 
 
@@ -118,7 +118,7 @@ def test_event_landmark_lead_finds_the_level_crossed_just_before_the_event(lead,
     for t, (reading, motors) in enumerate(pushing_world(4000, seed=1), start=1):
         model.sense(t, reading)
         model.act(t, motors)
-    [(name, value)] = model.learn_landmarks(4000).added
+    [(name, value)] = model.landmark_learning.learn_landmarks(4000).added
     assert (name, round(value, 2)) == ("x", landmark)
 
 
@@ -128,7 +128,7 @@ def test_event_landmarks_are_learned_from_babbled_steps_only(babbled, added):
     for t, (reading, motors) in enumerate(pushing_world(4000, seed=1), start=1):
         model.sense(t, reading)
         model.act(t, motors, babbled=babbled)
-    change = model.learn_landmarks(4000)
+    change = model.landmark_learning.learn_landmarks(4000)
     assert [name for name, _ in change.added] == added
     # the level found lies before the mark that rings bang (x = 5): of the levels as good as
     # the best, the one crossed first on the way (§5.2)
@@ -212,11 +212,11 @@ def test_a_retired_pair_is_not_created_again_until_a_landmark_splits_its_event()
     copy = _round_trip(model)
     assert copy.retired == {up, down}
     for m in (model, copy):
-        m.learn_dbns(6000)
+        m.discovery.learn_dbns(6000)
         assert up not in m._by_pair and down not in m._by_pair  # they pass §3: retired
     # a landmark at 0.4 on u splits u→(0, +∞): its new events may pair again
-    model._add_landmark("u", 0.4, 6000, LandmarkChange())
-    model.learn_dbns(6000)
+    model.insert_landmark("u", 0.4, 6000, LandmarkChange())
+    model.discovery.learn_dbns(6000)
     assert model.retired == {down}
     model.remove_dbn(min(model.dbns))
     assert model.retired == {down}  # a plain deletion retires nothing
@@ -238,7 +238,7 @@ def test_pair_blockers_name_the_rules_of_section_3_that_keep_a_pair_out():
         found = {}
         for pair in model.pairs.candidates():
             e1, e2 = model.events[pair.antecedent], model.events[pair.consequent]
-            found[(str(e1), str(e2))] = model.pair_blockers(
+            found[(str(e1), str(e2))] = model.discovery.pair_blockers(
                 pair, e1, e2, predicted, closed, counts_first
             )
         return found
@@ -248,7 +248,8 @@ def test_pair_blockers_name_the_rules_of_section_3_that_keep_a_pair_out():
     run(model, pushing_world(1500, seed=1), period=2000)
     passing = sorted(pair for pair, found in blockers(model).items() if not found)
     assert passing == [("u→(0, +∞)", "x'→+"), ("u→(0, +∞)", "x'→0"), ("u→(−∞, 0)", "x'→−")]
-    assert sorted((str(d.antecedent), str(d.consequent)) for d in model.learn_dbns(1500)) == passing
+    created = model.discovery.learn_dbns(1500)
+    assert sorted((str(d.antecedent), str(d.consequent)) for d in created) == passing
 
     model = Model(SPECS, Params())
     run(model, pushing_world(6000, seed=1), period=2000)
