@@ -383,3 +383,34 @@ def test_probe_calls_an_action_again_and_again_beside_babbling(grown):
     assert data["action"] == "qa(light, 1)" and len(data["baseline_goal_steps"]) == 5
     with pytest.raises(KeyError):
         probe(agent, world, "qa(light, 7)")
+
+
+@pytest.mark.parametrize(
+    ("rest_after_setup", "sub", "u_after"),
+    [
+        (False, Event("x", 3.0, 6.0), 0.7),  # off: the motor runs on
+        (True, Event("x", 3.0, 6.0), 0.0),  # a place set up: the hand stops there
+        (True, X_UP, 0.7),  # a direction set up: stopping would undo it
+    ],
+)
+def test_a_context_subaction_that_sets_up_a_place_brings_the_motors_to_rest(
+    grown, tmp_path, rest_after_setup, sub, u_after
+):
+    grown[0].save(tmp_path / "agent")
+    saved = tmp_path / "agent.json"
+    data = json.loads(saved.read_text())
+    data["params"]["rest_after_setup"] = rest_after_setup
+    data["model"]["params"]["rest_after_setup"] = rest_after_setup
+    saved.write_text(json.dumps(data))
+    agent = Agent.load(tmp_path / "agent")
+    assert agent.params.rest_after_setup is rest_after_setup
+    [plan_id] = agent.action("qa(light, 1)").plans
+    assert agent.plans[plan_id].antecedent != sub
+    agent.calls.stack.clear()
+    agent.exploration.babble = None
+    agent.calls.call(Event("light", 1.0, 1.0), agent.t, agent.t + 100, "exploration")
+    agent.stack[-1].pending = ((), sub, agent.t)
+    agent.motors["u"] = 0.7
+    agent.calls._subaction_done(True, agent.t + 5)
+    assert agent.motors["u"] == u_after
+    assert agent.stack[-1].pending is None and agent.stack[-1].failures == 0
