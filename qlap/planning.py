@@ -107,7 +107,7 @@ class Planning:
         ):
             best = dbn.best_value
             if best is not None and not all(
-                self._reachable_value(name, index, history)
+                self._reachable_cell(dbn, name, index, history)
                 for name, index in zip(dbn.context, best, strict=True)
             ):
                 doomed.append(plan_id)
@@ -121,8 +121,8 @@ class Planning:
         for plan in list(self.plans.values()):
             if plan.antecedent in change.invalidated and plan.dbn_id in self.plans:
                 self._remove_plan(plan.dbn_id, "landmark")
-            elif set(plan.context) & set(change.variables):
-                plan.reset(plan.context)
+            elif (set(plan.context) - set(plan.cuts)) & set(change.variables):
+                plan.reset(plan.context, plan.cuts)  # its states' indices shifted
         self.sync_motor_actions(motors, t)
         self.sync_plans()
 
@@ -145,6 +145,7 @@ class Planning:
                 action.success_rate = self.params.initial_success_rate
                 self.actions[dbn.consequent] = action
             plan = Plan(dbn_id, dbn.consequent, dbn.antecedent, tuple(dbn.context), t)
+            plan.cuts = dict(dbn.cuts)
             plan.success_rate = self.params.initial_success_rate
             self.plans[dbn_id] = plan
             action.plans.append(dbn_id)
@@ -160,7 +161,7 @@ class Planning:
         replay = replay or self.history_table()
         for value in self._deterministic_values(dbn):
             if all(
-                self._reachable_value(name, index, replay)
+                self._reachable_cell(dbn, name, index, replay)
                 for name, index in zip(dbn.context, value, strict=True)
             ):
                 return True
@@ -169,6 +170,14 @@ class Planning:
     def history_table(self) -> Callable[[], Replay]:
         """The history table under the current landmarks, built on the first call only."""
         return functools.cache(lambda: Replay.of(self.model))
+
+    def _reachable_cell(self, dbn, name: str, cell: int, replay: Callable[[], Replay]) -> bool:
+        """Some value of ``name`` in ``dbn``'s cell ``cell`` is reachable (the value itself,
+        unless the DBN reads ``name`` through its own cuts, ``Model.cells``)."""
+        return any(
+            self._reachable_value(name, index, replay)
+            for index in self.model.cell_members(dbn, name, cell)
+        )
 
     def _reachable_value(self, name: str, index: int, replay: Callable[[], Replay]) -> bool:
         """One context variable's value, as :meth:`reachable_context` reads it."""
@@ -202,9 +211,10 @@ class Planning:
         for plan_id in [p for p in self.plans if p not in self.model.dbns]:
             self._remove_plan(plan_id)
         for plan in self.plans.values():
-            context = tuple(self.model.dbns[plan.dbn_id].context)
-            if context != plan.context:
-                plan.reset(context)
+            dbn = self.model.dbns[plan.dbn_id]
+            context = tuple(dbn.context)
+            if context != plan.context or dbn.cuts != plan.cuts:
+                plan.reset(context, dbn.cuts)
 
     def sync_motor_actions(self, motors: Iterable[str], t: int) -> None:
         """One motor action per value of every motor variable (§6), after any landmark change;

@@ -99,6 +99,25 @@ def index_of_bounds(landmarks: Sequence[float], low: float, high: float) -> int 
     return 2 * j if expected_high == high else None
 
 
+def coarse_indices(landmarks: Sequence[float], cuts: Sequence[float]) -> np.ndarray:
+    """For each value index of a quantity space with ``landmarks``, its index in the coarser
+    quantity space of ``cuts`` (a subset of the landmarks): a landmark that is a cut stays a
+    point, any other value falls in the interval of the cuts around it (§4,
+    ``own_context_cuts``)."""
+    marks = list(landmarks)
+    kept = sorted(float(c) for c in cuts)
+    found = np.zeros(2 * len(marks) + 1, dtype=np.int64)
+    for index in range(len(found)):
+        low, high = value_bounds(marks, index)
+        if low == high:
+            position = bisect.bisect_left(kept, low)
+            at = position < len(kept) and kept[position] == low
+            found[index] = 2 * position + 1 if at else 2 * position
+        else:  # an interval: below every cut above its low end
+            found[index] = 2 * bisect.bisect_right(kept, low) if low != -INFINITY else 0
+    return found
+
+
 @dataclass
 class QualitativeVariable:
     """One qualitative variable: its kind, quantity space and the world variable it reads.

@@ -304,3 +304,35 @@ def test_the_same_jump_without_the_flag_is_an_event():
     model.act(1, {"u": 0.5})
     events = model.sense(2, {"h": 1.0, "b": 4.0, "bang": 0.0})
     assert sorted(str(e) for e in events) == ["b'→+", "bang→0", "b→(0, +∞)"]
+
+
+def test_own_context_cuts_read_a_context_through_the_cuts_it_was_learned_with():
+    """pushing_world: x has many landmarks; with own_context_cuts each DBN with x in its
+    context counts its trials in the cells of its own cuts, and a landmark that is not one of
+    them changes neither its cells nor its counts (without the variant its cells shift)."""
+    from qlap.landmarks import LandmarkChange
+
+    model = Model(SPECS, Params(own_context_cuts=True))
+    run(model, pushing_world(12000, seed=1), period=2000)
+    grown = [d for d in model.dbns.values() if d.context == ("x",)]
+    assert len(grown) == 10 and len(model.variables["x"].landmarks) == 6
+    for dbn in grown:
+        cuts = dbn.cuts["x"]
+        assert 1 <= len(cuts) <= 3 and set(cuts) <= set(model.variables["x"].landmarks)
+        assert all(0 <= cell <= 2 * len(cuts) for (cell,) in dbn.table())
+        assert dbn.context_value(model) == (model.cells(dbn, "x", model.value("x")),)
+    bang = next(d for d in grown if str(d) == "DBN#6⟨x : u→(0, +∞) ⇒ bang→1⟩")
+    assert bang.cuts["x"] == (-0.926635205745697, 4.8277860497325085)
+    assert bang.table() == {(0,): (8, 126), (2,): (44, 67), (4,): (1, 33)}
+    before = {d.id: d.table() for d in grown}
+    model.insert_landmark("x", 3.9, 12000, LandmarkChange())
+    assert {d.id: d.table() for d in grown if d.id in model.dbns} == before
+    assert _round_trip(model).dbns[bang.id].cuts == bang.cuts
+
+    plain = Model(SPECS, Params())
+    run(plain, pushing_world(12000, seed=1), period=2000)
+    [every] = [d for d in plain.dbns.values() if str(d) == "DBN#6⟨x : u→(0, +∞) ⇒ bang→1⟩"]
+    assert every.cuts == {} and len(every.table()) == 8
+    keys = set(every.table())
+    plain.insert_landmark("x", 3.9, 12000, LandmarkChange())
+    assert set(every.table()) != keys  # every cell above the new landmark shifted by two

@@ -46,7 +46,12 @@ def test_reset_forgets_the_table():
     plan = _plan()
     plan.values((0,), 0.5)
     plan.reset(("y", "h_x"))
-    assert plan.q == {} and plan.context == ("y", "h_x")
+    assert plan.q == {} and plan.context == ("y", "h_x") and plan.cuts == {}
+    plan.values((0, 1), 0.5)
+    plan.reset(("y", "h_x"), {"y": (1.0,)})  # the states' cells are the DBN's own cuts
+    assert plan.q == {} and plan.cuts == {"y": (1.0,)}
+    copy = Plan.from_dict(plan.to_dict())
+    assert copy.cuts == {"y": (1.0,)} and copy.context == ("y", "h_x")
 
 
 def test_plan_choice_is_proportional_to_success_plus_floor():

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from qlap.params import Params
 from qlap.protocol import VariableSpec
 from qlap.qualitative import (
+    coarse_indices,
     DIRECTION_NEGATIVE,
     DIRECTION_POSITIVE,
     DIRECTION_ZERO,
@@ -163,3 +164,11 @@ def test_adding_a_landmark_never_merges_two_values(landmarks, new, a, b):
 def test_bounds_contain_the_reading(landmarks, x):
     low, high = value_bounds(landmarks, interval_index(landmarks, x, 0.0))
     assert low <= x <= high
+
+
+def test_coarse_indices_map_each_value_into_the_cells_of_a_subset_of_the_landmarks():
+    # landmarks 1 2 3 4, cuts 2 and 4: (−∞,1) 1 (1,2) → below 2; 2 stays a point; (2,3) 3
+    # (3,4) → between 2 and 4; 4 a point; (4,+∞) above
+    assert coarse_indices([1.0, 2.0, 3.0, 4.0], [2.0, 4.0]).tolist() == [0, 0, 0, 1, 2, 2, 2, 3, 4]
+    assert coarse_indices([1.0, 2.0, 3.0], []).tolist() == [0] * 7
+    assert coarse_indices([1.0, 2.0], [1.0, 2.0]).tolist() == [0, 1, 2, 3, 4]
