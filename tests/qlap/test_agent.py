@@ -396,13 +396,7 @@ def test_probe_calls_an_action_again_and_again_beside_babbling(grown):
 def test_a_context_subaction_that_sets_up_a_place_brings_the_motors_to_rest(
     grown, tmp_path, rest_after_setup, sub, u_after
 ):
-    grown[0].save(tmp_path / "agent")
-    saved = tmp_path / "agent.json"
-    data = json.loads(saved.read_text())
-    data["params"]["rest_after_setup"] = rest_after_setup
-    data["model"]["params"]["rest_after_setup"] = rest_after_setup
-    saved.write_text(json.dumps(data))
-    agent = Agent.load(tmp_path / "agent")
+    agent = _loaded_with(grown, tmp_path, rest_after_setup=rest_after_setup)
     assert agent.params.rest_after_setup is rest_after_setup
     [plan_id] = agent.action("qa(light, 1)").plans
     assert agent.plans[plan_id].antecedent != sub
