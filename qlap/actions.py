@@ -85,9 +85,6 @@ class Action:
     successes: int = 0
     plans: list[int] = field(default_factory=list)
     outcomes: deque[int] = field(default_factory=lambda: deque(maxlen=40))
-    steps: float = 1.0
-    """Exponentially weighted steps its successful calls took (``success_rate_decay``, from
-    one step; read by ``setup_discount_by_steps``, §6 [ours])."""
 
     @property
     def name(self) -> str:
@@ -105,11 +102,8 @@ class Action:
         """Closed and full actions take no new plans (§6)."""
         return not self.motor and self.status(params) == OPEN
 
-    def record(self, success: bool, params: Params, steps: int | None = None) -> None:
-        """Update the exponentially weighted success rate with one attempt (§6), and, for a
-        success that took ``steps``, the weighted steps of a success."""
-        if success and steps is not None:
-            self.steps += params.success_rate_decay * (max(steps, 1) - self.steps)
+    def record(self, success: bool, params: Params) -> None:
+        """Update the exponentially weighted success rate with one attempt (§6)."""
         self.attempts += 1
         self.successes += int(success)
         self.success_rate += params.success_rate_decay * (float(success) - self.success_rate)
@@ -147,7 +141,6 @@ class Action:
             "successes": self.successes,
             "plans": list(self.plans),
             "outcomes": list(self.outcomes),
-            "steps": self.steps,
         }
 
     @classmethod
@@ -160,7 +153,6 @@ class Action:
             attempts=int(data["attempts"]),
             successes=int(data["successes"]),
             plans=[int(p) for p in data["plans"]],
-            steps=float(data.get("steps", 1.0)),
         )
         action.outcomes.extend(int(o) for o in data["outcomes"])
         return action

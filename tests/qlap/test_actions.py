@@ -2,8 +2,6 @@
 
 import math
 
-import pytest
-
 from qlap.actions import (
     BANG_ACTION,
     CLOSED,
@@ -94,14 +92,3 @@ def test_round_trip_through_a_dict():
     again = Action.from_dict(action.to_dict())
     assert again.to_dict() == action.to_dict()
     assert again.goal == action.goal
-
-
-def test_an_action_weighs_the_steps_its_successes_take():
-    params = Params()  # success_rate_decay 0.05
-    action = Action(Event("x", 0.0, 1.0), motor=False)
-    assert action.steps == 1.0
-    action.record(True, params, 21)
-    assert action.steps == pytest.approx(2.0)
-    action.record(False, params, 50)  # a failure's steps say nothing of a success's
-    assert action.steps == pytest.approx(2.0)
-    assert Action.from_dict(action.to_dict()).steps == pytest.approx(2.0)

@@ -408,32 +408,3 @@ def test_a_context_subaction_that_sets_up_a_place_brings_the_motors_to_rest(
     agent.calls._subaction_done(True, agent.t + 5)
     assert agent.motors["u"] == u_after
     assert agent.stack[-1].pending is None and agent.stack[-1].failures == 0
-
-
-def _loaded_with(grown, tmp_path, **params):
-    """A copy of the grown agent with some parameters changed (its parts share them)."""
-    grown[0].save(tmp_path / "agent")
-    saved = tmp_path / "agent.json"
-    data = json.loads(saved.read_text())
-    for name, value in params.items():
-        data["params"][name] = data["model"]["params"][name] = value
-    saved.write_text(json.dumps(data))
-    return Agent.load(tmp_path / "agent")
-
-
-@pytest.mark.parametrize(("by_steps", "ratio"), [(False, 0.95), (True, 0.95**3)])
-def test_a_context_set_up_starts_discounted_by_the_steps_its_action_takes(
-    grown, tmp_path, by_steps, ratio
-):
-    """Q of qa(light, 0) as a set-up of the light plan: γ · 10 · est · success, or with
-    setup_discount_by_steps γ^steps (its action's successes take 3 steps here)."""
-    agent = _loaded_with(grown, tmp_path, setup_discount_by_steps=by_steps)
-    [plan_id] = agent.action("qa(light, 1)").plans
-    plan, dbn = agent.plans[plan_id], agent.model.dbns[plan_id]
-    assert dbn.context == ("light", "x'")
-    off = agent.action("qa(light, 0)")
-    off.steps = 3.0
-    state = (0, 1)  # light off, x' at 0
-    row = agent.calls._initial_q(plan, dbn, state, [LIGHT_OFF])()
-    after = dbn.estimate((0, 1))  # light := 0 (already 0): the same cell
-    assert row[LIGHT_OFF] == pytest.approx(ratio * 10.0 * after * off.success_rate)
