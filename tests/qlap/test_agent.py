@@ -408,3 +408,14 @@ def test_a_context_subaction_that_sets_up_a_place_brings_the_motors_to_rest(
     agent.calls._subaction_done(True, agent.t + 5)
     assert agent.motors["u"] == u_after
     assert agent.stack[-1].pending is None and agent.stack[-1].failures == 0
+
+
+def _loaded_with(grown, tmp_path, **params):
+    """A copy of the grown agent with some parameters changed (its parts share them)."""
+    grown[0].save(tmp_path / "agent")
+    saved = tmp_path / "agent.json"
+    data = json.loads(saved.read_text())
+    for name, value in params.items():
+        data["params"][name] = data["model"]["params"][name] = value
+    saved.write_text(json.dumps(data))
+    return Agent.load(tmp_path / "agent")

@@ -329,7 +329,7 @@ def test_own_context_cuts_read_a_context_through_the_cuts_it_was_learned_with():
     assert {d.id: d.table() for d in grown if d.id in model.dbns} == before
     assert _round_trip(model).dbns[bang.id].cuts == bang.cuts
 
-    plain = Model(SPECS, Params())
+    plain = Model(SPECS, Params(own_context_cuts=False))
     run(plain, pushing_world(12000, seed=1), period=2000)
     [every] = [d for d in plain.dbns.values() if str(d) == "DBN#6⟨x : u→(0, +∞) ⇒ bang→1⟩"]
     assert every.cuts == {} and len(every.table()) == 8

@@ -9,12 +9,12 @@ from hypothesis import strategies as st
 from qlap.params import Params
 from qlap.protocol import VariableSpec
 from qlap.qualitative import (
-    coarse_indices,
     DIRECTION_NEGATIVE,
     DIRECTION_POSITIVE,
     DIRECTION_ZERO,
     LandmarkError,
     QualitativeVariable,
+    coarse_indices,
     index_of_bounds,
     interval_index,
     qualitative_variables,
