@@ -103,8 +103,20 @@ def test_crossing_that_predicts_an_event_gives_an_event_landmark():
     assert model.landmark_learning.learn_landmarks(6000).added == []  # every event is explained now
 
 
-def test_landmark_split_deletes_dbns_on_the_interval_and_recounts_contexts_from_the_buffer():
-    model = Model(THRESHOLD_SPECS, Params())
+@pytest.mark.parametrize(
+    ("own_context_cuts", "table"),
+    [
+        # read through every landmark: below 2 the light never follows, between 2 and 3 and
+        # above 3 it always does
+        (False, {(0,): (0, 133), (2,): (71, 71), (4,): (96, 96)}),
+        # read through its own cut at 2: the new landmark is not one of its cuts
+        (True, {(0,): (0, 133), (2,): (167, 167)}),
+    ],
+)
+def test_landmark_split_deletes_dbns_on_the_interval_and_recounts_contexts_from_the_buffer(
+    own_context_cuts, table
+):
+    model = Model(THRESHOLD_SPECS, Params(own_context_cuts=own_context_cuts))
     model.add_landmark("x", 2.0)
     drive(model, threshold_world(2000, seed=0))
     model.discovery.learn_dbns(2000)
@@ -124,10 +136,10 @@ def test_landmark_split_deletes_dbns_on_the_interval_and_recounts_contexts_from_
     assert change.invalidated == {Event("x", 2.0, math.inf)}
     assert all(d.id not in model.dbns for d in x_dbns)
     assert sorted(change.removed_dbns) == sorted(d.id for d in x_dbns)
-    # the DBN with x in its context keeps its buffered trials, counted again under the new
-    # landmark: below 2 the light never follows, between 2 and 3 and above 3 it always does
+    # the DBN with x in its context keeps its buffered trials, counted again
     assert dbn.id in model.dbns
-    assert dbn.table() == {(0,): (0, 133), (2,): (71, 71), (4,): (96, 96)}
+    assert dbn.cuts == ({"x": (2.0,)} if own_context_cuts else {})
+    assert dbn.table() == table
     assert dbn.candidate_counts().sum() == 0
     assert model.pairs.count(up_x) == 0
     assert not any(

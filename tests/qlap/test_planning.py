@@ -98,6 +98,7 @@ class _FakeDBN:
     deterministic_reliability = 0.75
     min_context_count = 10
     best_value = DBN.best_value
+    cuts: dict = {}  # read through every landmark
 
     def __init__(self, context, table):
         self.context, self._table = context, table
