@@ -11,6 +11,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from qlap.params import Params
 
 COMMANDS = (
     "world",
@@ -76,7 +81,8 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="override a Params field, e.g. --set rest_ends_wait=false (repeatable)",
+        help="override a Params field within its range (docs/parameters.md), e.g. "
+        "--set rest_ends_wait=false (repeatable)",
     )
 
 
@@ -95,7 +101,7 @@ def add_episode_end_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def parse_overrides(overrides, base=None):
+def parse_overrides(overrides: Sequence[str], base: Params | None = None) -> Params:
     """``Params`` with the ``NAME=VALUE`` overrides applied (values in JSON; text fields may
     be bare: ``action_choice=iac``); a bad name or value is a :class:`CommandError`."""
     import json

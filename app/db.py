@@ -31,83 +31,119 @@ from app.schema import (  # noqa: F401  (the log's names, used as app.db.X acros
 # --- the writer ---------------------------------------------------------------------------
 
 
+METRICS_FIELDS = (
+    "step",
+    "dbns",
+    "plans",
+    "actions",
+    "landmarks",
+    "calls",
+    "bang_action",
+    "bang_calls",
+    "exploration_action",
+    "plan_stack",
+    "steps_per_second",
+    "blocks_replaced",
+    "replacement_reasons",
+    "block_moved_steps",
+)
+"""What a snapshot must hold to be a ``metrics`` row (:meth:`RunLoop.snapshot` has them all;
+``steps_per_second`` may be None). ``calls`` is the agent's ``{"interval", "total"}`` or, with
+``calls_total`` beside it, the interval's counts."""
+
+EVALUATION_FIELDS = (
+    "mean_reward",
+    "stderr",
+    "success_rate",
+    "baseline_mean_reward",
+    "baseline_stderr",
+    "rewards",
+    "called_episodes",
+    "paired_difference",
+    "paired_stderr",
+)
+"""What an evaluation must hold to be an ``evaluations`` row (``EvaluationResult.to_dict`` has
+them all; the paired numbers are None where they cannot be computed)."""
+
+
+class MissingFields(ValueError):
+    """A row to log lacks fields its table needs: nothing is written (the caller's bug)."""
+
+
+def _require(kind: str, data: Mapping[str, Any], fields: tuple[str, ...]) -> None:
+    missing = [name for name in fields if name not in data]
+    if missing:
+        raise MissingFields(f"a row of {kind} needs {', '.join(missing)}; it has {sorted(data)}")
+
+
 def metrics_row(run_id: int, snapshot: Mapping[str, Any]) -> dict[str, Any]:
-    """One ``metrics`` row from a :meth:`RunLoop.snapshot` (docs/design.md)."""
-    actions = snapshot.get("actions") or {}
-    landmarks = snapshot.get("landmarks") or {}
-    calls = snapshot.get("calls") or {}
+    """One ``metrics`` row from a :meth:`RunLoop.snapshot` (docs/design.md);
+    :class:`MissingFields` when a field of :data:`METRICS_FIELDS` is absent."""
+    _require("metrics", snapshot, METRICS_FIELDS)
+    actions = snapshot["actions"]
+    landmarks = snapshot["landmarks"]
+    calls = snapshot["calls"]
     calls_total = snapshot.get("calls_total")
-    if calls_total is None and set(calls) <= {"interval", "total"} and calls:
-        calls, calls_total = calls.get("interval", {}), calls.get("total", {})
+    if calls_total is None:
+        _require("metrics", calls, ("interval", "total"))
+        calls, calls_total = calls["interval"], calls["total"]
+    bang_calls, bang_calls_total = _interval_total(snapshot["bang_calls"])
     return {
         "run_id": run_id,
         "step": int(snapshot["step"]),
         "wall_time": time.time(),
-        "dbns": _count(snapshot.get("dbns")),
-        "plans": _count(snapshot.get("plans")),
-        "actions_open": _count(actions.get("open")),
-        "actions_full": _count(actions.get("full")),
-        "actions_closed": _count(actions.get("closed")),
+        "dbns": _count(snapshot["dbns"]),
+        "plans": _count(snapshot["plans"]),
+        "actions_open": _count(actions["open"]),
+        "actions_full": _count(actions["full"]),
+        "actions_closed": _count(actions["closed"]),
         "landmarks_total": sum(len(values) for values in landmarks.values()),
         "landmarks": _dumps(landmarks),
         "calls": _dumps(calls),
-        "calls_total": _dumps(calls_total or {}),
-        "bang_action": _flag(snapshot.get("bang_action")),
-        "bang_calls": _interval_total(snapshot.get("bang_calls"))[0],
-        "bang_calls_total": _interval_total(snapshot.get("bang_calls"))[1],
-        "exploration_action": _text(snapshot.get("exploration_action")),
-        "plan_stack": _dumps([str(item) for item in snapshot.get("plan_stack") or []]),
-        "steps_per_second": snapshot.get("steps_per_second"),
-        "blocks_replaced": snapshot.get("blocks_replaced"),
-        "falls": (snapshot.get("replacement_reasons") or {}).get("fell"),
-        "block_moved_steps": snapshot.get("block_moved_steps"),
+        "calls_total": _dumps(calls_total),
+        "bang_action": int(bool(snapshot["bang_action"])),
+        "bang_calls": bang_calls,
+        "bang_calls_total": bang_calls_total,
+        "exploration_action": str(snapshot["exploration_action"]),
+        "plan_stack": _dumps([str(item) for item in snapshot["plan_stack"]]),
+        "steps_per_second": snapshot["steps_per_second"],
+        "blocks_replaced": int(snapshot["blocks_replaced"]),
+        "falls": int(snapshot["replacement_reasons"].get("fell", 0)),
+        "block_moved_steps": int(snapshot["block_moved_steps"]),
     }
 
 
 def _count(value: Any) -> int:
-    if value is None:
-        return 0
     if isinstance(value, int | float):
         return int(value)
     return len(value)
 
 
-def _flag(value: Any) -> int | None:
-    return None if value is None else int(bool(value))
-
-
-def _interval_total(value: Any) -> tuple[int | None, int | None]:
+def _interval_total(value: Any) -> tuple[int, int | None]:
     if isinstance(value, Mapping):
-        return value.get("interval"), value.get("total")
-    return (None, None) if value is None else (int(value), None)
-
-
-def _text(value: Any) -> str | None:
-    return None if value is None else str(value)
+        return int(value["interval"]), int(value["total"])
+    return int(value), None
 
 
 def evaluation_row(run_id: int, step: int, result: Any) -> dict[str, Any]:
-    """One ``evaluations`` row from an ``EvaluationResult`` (or a mapping with its fields)."""
-    if not isinstance(result, Mapping) and hasattr(result, "to_dict"):
-        result = result.to_dict()  # its derived fields (called_episodes, paired_difference)
-    get = result.get if isinstance(result, Mapping) else lambda name: getattr(result, name, None)
-    rewards = get("rewards")
-    episodes = get("episodes")
-    if episodes is None and rewards is not None:
-        episodes = len(rewards)
+    """One ``evaluations`` row from an ``EvaluationResult`` (or a mapping of its
+    ``to_dict``'s fields); :class:`MissingFields` when one of :data:`EVALUATION_FIELDS` is
+    absent."""
+    data = result if isinstance(result, Mapping) else result.to_dict()
+    _require("evaluations", data, EVALUATION_FIELDS)
     return {
         "run_id": run_id,
         "step": int(step),
-        "mean_reward": get("mean_reward"),
-        "stderr": get("stderr"),
-        "success_rate": get("success_rate"),
-        "baseline_mean_reward": get("baseline_mean_reward"),
-        "baseline_stderr": get("baseline_stderr"),
-        "episodes": episodes,
+        "mean_reward": data["mean_reward"],
+        "stderr": data["stderr"],
+        "success_rate": data["success_rate"],
+        "baseline_mean_reward": data["baseline_mean_reward"],
+        "baseline_stderr": data["baseline_stderr"],
+        "episodes": len(data["rewards"]),
         # episodes that called qa(bang, 1), own − babbling reward by episode (null in old logs)
-        "called_episodes": get("called_episodes"),
-        "paired_difference": get("paired_difference"),
-        "paired_stderr": get("paired_stderr"),
+        "called_episodes": data["called_episodes"],
+        "paired_difference": data["paired_difference"],
+        "paired_stderr": data["paired_stderr"],
     }
 
 
@@ -151,7 +187,10 @@ class RunLog:
             "steps": steps if steps is not None else config.get("steps"),
         }
         with self.db.atomic():
-            return int(self.db["runs"].insert(row).last_pk)
+            run_id = self.db.table("runs").insert(row).last_pk
+        if run_id is None:
+            raise RuntimeError("sqlite gave the new run no id")
+        return int(run_id)
 
     def update_run(self, run_id: int, **fields: Any) -> None:
         """Set columns of a run row (``pid``, ``viser_port``, ``step``, ``checkpoint`` …); a
@@ -163,7 +202,7 @@ class RunLog:
             fields["pid_started"] = process_start(pid) if pid is not None else None
         values = {k: _dumps(v) if k in JSON_COLUMNS else v for k, v in fields.items()}
         with self.db.atomic():
-            self.db["runs"].update(run_id, values)
+            self.db.table("runs").update(run_id, values)
 
     def set_status(self, run_id: int, status: str, error: str | None = None) -> None:
         """Move a run to ``status``, stamping ``started_at``/``finished_at`` as it goes."""
@@ -250,7 +289,7 @@ class RunLog:
         """Write an evaluation result at once (after flushing the buffer)."""
         self.flush()
         with self.db.atomic():
-            self.db["evaluations"].upsert(
+            self.db.table("evaluations").upsert(
                 evaluation_row(run_id, step, result), pk=("run_id", "step")
             )
 
@@ -269,9 +308,9 @@ class RunLog:
                         rows,
                     )
                 elif rows and SCHEMA[table]["pk"] == "id":
-                    self.db[table].insert_all(rows)
+                    self.db.table(table).insert_all(rows)
                 elif rows:
-                    self.db[table].upsert_all(rows, pk=SCHEMA[table]["pk"])
+                    self.db.table(table).upsert_all(rows, pk=SCHEMA[table]["pk"])
         for rows in self._pending.values():
             rows.clear()
         self._steps.clear()
@@ -440,7 +479,7 @@ def mark_interrupted(
     ]
     with db.atomic():
         for run_id in dead:
-            db["runs"].update(
+            db.table("runs").update(
                 run_id,
                 {
                     "status": "interrupted",

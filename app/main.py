@@ -30,6 +30,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.gzip import GZipMiddleware
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.types import ASGIApp
 
 from app.api.guard import Guard
 from app.api.headers import SecurityHeaders
@@ -87,10 +88,18 @@ ERROR_STATUS = {
 LOG = logging.getLogger("qlap.api")
 
 
+class _App(FastAPI):
+    """The app with its security headers outermost, outside even Starlette's error middleware:
+    refusals and 500s carry them too."""
+
+    def build_middleware_stack(self) -> ASGIApp:
+        return SecurityHeaders(super().build_middleware_stack())
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The app for ``settings`` (default: from the environment)."""
     settings = settings or Settings.from_env()
-    app = FastAPI(title="QLAP", summary="Watch a developing agent learn, live.", lifespan=_lifespan)
+    app = _App(title="QLAP", summary="Watch a developing agent learn, live.", lifespan=_lifespan)
     app.state.settings = settings
     for module_name in ROUTERS:
         _include(app, module_name)
@@ -103,9 +112,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # time); Starlette leaves event streams uncompressed
     app.add_middleware(GZipMiddleware, minimum_size=GZIP_MIN_BYTES, compresslevel=GZIP_LEVEL)
     app.add_middleware(Guard, settings=settings)
-    # outermost, outside even Starlette's error middleware: refusals and 500s carry them too
-    build_stack = app.build_middleware_stack
-    app.build_middleware_stack = lambda: SecurityHeaders(build_stack())
     _serve_files(app)
     _health(app)
     return app
@@ -138,14 +144,15 @@ def _named_error(code: int):
     return handler
 
 
-async def _validation_error(request: Request, error: RequestValidationError) -> JSONResponse:
+async def _validation_error(request: Request, error: Exception) -> JSONResponse:
+    assert isinstance(error, RequestValidationError)
     problems = error.errors()
     message = "; ".join(f"{_field(p)}: {p['msg']}" for p in problems)
     detail = [{k: v for k, v in p.items() if k in ("loc", "msg", "type")} for p in problems]
     return JSONResponse({"detail": detail, "message": message}, status_code=422)
 
 
-async def _database_error(request: Request, error: sqlite3.Error) -> JSONResponse:
+async def _database_error(request: Request, error: Exception) -> JSONResponse:
     """A write the routers did themselves (a study's row) that failed: 503 with the reason."""
     LOG.warning("%s %s: the log failed: %s", request.method, request.url.path, error)
     manager = getattr(request.app.state, "manager", None)

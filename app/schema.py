@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import re
 import sqlite3
 from collections.abc import Mapping
 from pathlib import Path
@@ -128,6 +127,8 @@ CHILD_TABLES = (
     "structures",
     "scene_chunks",
 )
+AUTOINCREMENT = ("runs",)
+"""Tables whose integer key is AUTOINCREMENT: an id is never handed out twice."""
 INDEXES = (("landmark_changes", ("run_id", "step")), ("action_changes", ("run_id", "step")))
 
 
@@ -175,51 +176,58 @@ def connect(path: str | Path, readonly: bool = False) -> sqlite_utils.Database:
 
 
 def ensure_schema(db: sqlite_utils.Database) -> None:
-    """Create any missing table or index of :data:`SCHEMA`."""
+    """Create any missing table, column or index of :data:`SCHEMA`, all through sqlite-utils."""
     with db.atomic():
         for name, spec in SCHEMA.items():
-            db[name].create(
+            if name in AUTOINCREMENT:
+                _ensure_autoincrement(db, name)
+            table = db.table(name)
+            table.create(
                 spec["columns"],
                 pk=spec["pk"],
                 not_null=spec.get("not_null"),
                 defaults=spec.get("defaults"),
                 if_not_exists=True,
             )
-            existing = db[name].columns_dict
+            existing = table.columns_dict
             for column, kind in spec["columns"].items():
                 if column not in existing:  # a log written by an older version
-                    db[name].add_column(column, kind)
-        _ensure_autoincrement(db, "runs")
-        for table, columns in INDEXES:
-            db[table].create_index(columns, if_not_exists=True)
-        db["runs"].create_index(["study_id"], if_not_exists=True)
+                    table.add_column(column, kind)
+        for name, columns in INDEXES:
+            db.table(name).create_index(columns, if_not_exists=True)
+        db.table("runs").create_index(["study_id"], if_not_exists=True)
 
 
-def _ensure_autoincrement(db: sqlite_utils.Database, table: str) -> None:
-    """Give ``table``'s integer key AUTOINCREMENT, so an id is never handed out twice (a
-    bookmark of a deleted run must not show a newer one).  A table made without it (a new one
-    by sqlite-utils, or a log of an older version) is rebuilt with its rows and ids kept."""
-    sql = db.execute(
-        "select sql from sqlite_master where type = 'table' and name = ?", [table]
-    ).fetchone()[0]
-    if "AUTOINCREMENT" in sql.upper():
-        return
-    key = re.compile(r"(\[id\]|\"id\"|\bid\b)\s+INTEGER\s+PRIMARY\s+KEY", re.IGNORECASE)
-    if not key.search(sql):
-        raise RuntimeError(f"table {table} has no integer id key: {sql}")
-    rebuilt = key.sub(r"\1 INTEGER PRIMARY KEY AUTOINCREMENT", sql, count=1)
-    rebuilt = rebuilt.replace(f"[{table}]", f"[{table}_new]", 1).replace(
-        f'"{table}"', f'"{table}_new"', 1
-    )
-    if f"{table}_new" not in rebuilt:
-        rebuilt = re.sub(
-            rf"(CREATE TABLE\s+){table}\b", rf"\1{table}_new", rebuilt, count=1, flags=re.IGNORECASE
+def _ensure_autoincrement(db: sqlite_utils.Database, name: str) -> None:
+    """Give table ``name``'s integer key AUTOINCREMENT, so an id is never handed out twice (a
+    bookmark of a deleted run must not show a newer one).  sqlite-utils writes the table's SQL
+    from :data:`SCHEMA` (its ``create_table_sql``, which takes the AUTOINCREMENT column); a
+    table of an older log made without it is rebuilt so, its rows and ids kept."""
+    spec = SCHEMA[name]
+
+    def create(table: str) -> None:
+        sql = db.create_table_sql(
+            table,
+            spec["columns"],
+            pk=spec["pk"],
+            not_null=spec.get("not_null"),
+            defaults=spec.get("defaults"),
+            _autoincrement=spec["pk"],
         )
-    db.execute(f"drop table if exists [{table}_new]")
-    db.execute(rebuilt)
-    db.execute(f"insert into [{table}_new] select * from [{table}]")
-    db.execute(f"drop table [{table}]")
-    db.execute(f"alter table [{table}_new] rename to [{table}]")
+        db.execute(sql)
+
+    if not db.table(name).exists():
+        create(name)
+        return
+    if "AUTOINCREMENT" in db.table(name).schema.upper():
+        return
+    old = db.table(name).columns_dict
+    kept = ", ".join(f"[{c}]" for c in spec["columns"] if c in old)
+    db.table(f"{name}_new").drop(ignore=True)
+    create(f"{name}_new")
+    db.execute(f"insert into [{name}_new] ({kept}) select {kept} from [{name}]")
+    db.table(name).drop()
+    db.rename_table(f"{name}_new", name)
 
 
 def _dumps(value: Any) -> str | None:

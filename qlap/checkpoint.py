@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +36,8 @@ def write_checkpoint(path: str | Path, data: dict, arrays: dict[str, np.ndarray]
     text = json.dumps(data, allow_nan=False, separators=(",", ":"))
     npz_tmp = npz_path.with_name(npz_path.name + ".tmp.npz")
     with open(npz_tmp, "wb") as handle:
-        np.savez_compressed(handle, **{k: np.asarray(v) for k, v in arrays.items()})
+        named: dict[str, Any] = {k: np.asarray(v) for k, v in arrays.items()}
+        np.savez_compressed(handle, **named)
     json_tmp = json_path.with_name(json_path.name + ".tmp")
     json_tmp.write_text(text, encoding="utf-8")
     os.replace(npz_tmp, npz_path)

@@ -208,7 +208,7 @@ def run_episodes(
     steps not taken cost nothing, as in the paper).  ``calls()``, if given, counts the task
     action's calls so far; the episodes record how many each made."""
     rewards, lengths, successes, made = [], [], 0, []
-    episode = {"called": 0, "done_at": None}  # this episode's
+    episode: dict[str, int | None] = {"called": 0, "done_at": None}  # this episode's
 
     def start(seed: int) -> None:
         begin(seed)
@@ -228,7 +228,7 @@ def run_episodes(
         rewards.append(episode_reward(episode["done_at"], length))
         lengths.append(length)
         if calls is not None:
-            made.append(calls() - episode["called"])
+            made.append(calls() - (episode["called"] or 0))
     return Episodes(tuple(rewards), tuple(lengths), successes, tuple(made))
 
 
@@ -346,7 +346,12 @@ class _GoalOnset:
 
     def __init__(self, frozen, goal) -> None:
         self.frozen, self.goal = frozen, goal
-        self.begin()
+        self.n = 0
+        """Steps of this episode so far."""
+        self.held: bool | None = None
+        """Whether the goal held at the previous step (None: no step yet)."""
+        self.reached: int | None = None
+        """The step at which the goal started to hold, once it has."""
 
     def begin(self) -> None:
         """A new episode."""
@@ -386,8 +391,11 @@ def probe(
     seeds, policy_seed = _seeds(seed, episodes)
 
     def run(frozen) -> tuple[list[int | None], list[int], list[tuple[str, ...]]]:
-        goal_steps, calls, labels = [], [], []
-        onset, seen, called = _GoalOnset(frozen, goal), set(), [0]
+        goal_steps: list[int | None] = []
+        calls: list[int] = []
+        labels: list[tuple[str, ...]] = []
+        seen: set[str] = set()
+        onset, called = _GoalOnset(frozen, goal), [0]
 
         def start(seed: int) -> None:
             frozen.begin_episode(seed)

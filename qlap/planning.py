@@ -209,7 +209,7 @@ class Planning:
     def sync_motor_actions(self, motors: Iterable[str], t: int) -> None:
         """One motor action per value of every motor variable (§6), after any landmark change;
         a new one is created at ``t``."""
-        wanted = set()
+        wanted: set[Event] = set()
         for name in motors:
             variable = self.model.variables[name]
             wanted.update(self.model.event_for(name, i) for i in range(variable.size))

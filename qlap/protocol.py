@@ -37,6 +37,26 @@ class VariableSpec:
     reading carries :data:`REPLACED`, its value changes without an event."""
 
 
+class VariableLike(Protocol):
+    """What QLAP reads of a world's description of a variable: :class:`VariableSpec`'s
+    fields (``replaceable`` is read where present)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def kind(self) -> str: ...
+
+    @property
+    def low(self) -> float: ...
+
+    @property
+    def high(self) -> float: ...
+
+    @property
+    def values(self) -> Sequence[float]: ...
+
+
 REPLACED = "replaced"
 """A reading's key (value 1.0) on the first step of a new object (a reset, a new block): the
 ``replaceable`` variables' readings belong to it, so their jump is no change of anything."""
@@ -56,7 +76,7 @@ class World(Protocol):
     """
 
     @property
-    def variables(self) -> Sequence[VariableSpec]: ...
+    def variables(self) -> Sequence[VariableLike]: ...
 
     def reset(self, seed: int | None = None) -> Reading: ...
 

@@ -134,10 +134,10 @@ class Trials:
                     resolved.append((trial, True))
                     self._close(trial)
         for trial_id in sorted(self._deadlines.pop(t, ())):
-            trial = self.open.get(trial_id)
-            if trial is not None and trial.deadline == t:
-                resolved.append((trial, False))
-                self._close(trial)
+            due = self.open.get(trial_id)
+            if due is not None and due.deadline == t:
+                resolved.append((due, False))
+                self._close(due)
         return resolved
 
     def _close(self, trial: Trial) -> None:

@@ -66,8 +66,8 @@ def random_block(rng: np.random.Generator, hand_x: float, hand_y: float) -> tupl
             ),
             TABLE_HEIGHT + half[2],
         )
-        low = tuple(c - h for c, h in zip(centre, half, strict=True))
-        high = tuple(c + h for c, h in zip(centre, half, strict=True))
+        low = (centre[0] - half[0], centre[1] - half[1], centre[2] - half[2])
+        high = (centre[0] + half[0], centre[1] + half[1], centre[2] + half[2])
         if not boxes_overlap(low, high, hand_low, hand_high, gap=PLACEMENT_GAP):
             return length, centre
     raise PlacementError(f"no place for a block of length {length:.2f} clear of the hand")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pybullet as p
@@ -93,7 +94,7 @@ def parse_motors(motors: Mapping[str, float] | Sequence[float]) -> tuple[float, 
             raise ValueError(
                 f"motor commands must name exactly {', '.join(MOTOR_NAMES)}; got {sorted(motors)}"
             )
-        values = (motors["u_x"], motors["u_y"])
+        values: Any = (motors["u_x"], motors["u_y"])
     else:
         values = np.asarray(motors, dtype=float)
         if values.shape != (2,):
@@ -216,7 +217,8 @@ class World:
         if self._block is not None:
             remove_block(client, self._block)
         self.block_length, position = random_block(self._rng, hand_x, hand_y)
-        self._block_half = tuple(extent / 2 for extent in block_size(self.block_length))
+        size = block_size(self.block_length)
+        self._block_half = (size[0] / 2, size[1] / 2, size[2] / 2)
         self._block = create_block(client, self.block_length, position)
         self._block_pose: Pose = (position, IDENTITY_XYZW)
         self._new_block = True
@@ -299,8 +301,8 @@ class World:
         # seem to move toward both side edges at once as it falls (README, *The world*).
         # z_f stays the lowest corner's height, so a tipping block is seen to start falling.
         centre, half = pose[0], self._block_half
-        upright_low = tuple(centre[i] - half[i] for i in range(3))
-        upright_high = tuple(centre[i] + half[i] for i in range(3))
+        upright_low = (centre[0] - half[0], centre[1] - half[1], centre[2] - half[2])
+        upright_high = (centre[0] + half[0], centre[1] + half[1], centre[2] + half[2])
         x_rl, x_lr, y_tb, _, e_l, e_r, e_t = relations(hand_x, hand_y, upright_low, upright_high)
         z_f = low[2]
         self._bang = bang = z_f < BANG_HEIGHT

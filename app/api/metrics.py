@@ -38,7 +38,6 @@ of streams waits for these, never for the threads that answer the rest of the AP
 MAX_FIELDS_TEXT = 2000
 """Longest ``fields`` query accepted."""
 _EVENT_ID = re.compile(r"-?[0-9]{1,18}")
-JSON_ROWS = {"application/json": {"schema": {"type": "array", "items": {"type": "object"}}}}
 
 
 def _fields(fields: str | None) -> list[str] | None:

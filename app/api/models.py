@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Any
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
@@ -13,20 +12,6 @@ from qlap.params import ActionChoice
 from sim.variables import SENSOR_NAMES
 
 MAX_STEPS = 100_000_000
-MAX_PARAM = 1e9
-"""Largest magnitude of a numeric parameter."""
-UNIT_PARAMS = (
-    "probability",
-    "reliability",
-    "rate",
-    "epsilon",
-    "discount",
-    "agreement",
-    "min_plan_success",
-    "plan_choice_floor",
-    "min_reliability_gain",
-)
-"""Parameters whose name holds one of these are fractions: in [0, 1]."""
 
 
 def _no_bool_or_text(value: Any) -> Any:
@@ -40,26 +25,14 @@ Int = Annotated[int, BeforeValidator(_no_bool_or_text)]
 boolean or a string of digits."""
 
 
-def check_param_range(name: str, value: Any, default: Any) -> None:
-    """The API's range of a ``params`` value (docs/design.md, *Security and reliability*): a
-    number is finite and at most 1e9 in size; one whose default is not negative may not be
-    negative, an integer whose default is positive is at least 1, and a fraction (a name with
-    probability, reliability, rate, epsilon, discount, agreement …) lies in [0, 1].  Memory
-    is judged per run, from all its parameters together (app/runs/memory.py).
-    ``ValueError`` naming the parameter otherwise."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return
-    if not math.isfinite(value) or abs(value) > MAX_PARAM:
-        raise ValueError(
-            f"{name} must be a finite number of at most {MAX_PARAM:g} in size, not {value!r}"
-        )
-    if isinstance(default, bool) or not isinstance(default, int | float) or default < 0:
-        return
-    low = 1 if isinstance(default, int) and default > 0 else 0
-    high = 1 if isinstance(default, float) and any(w in name for w in UNIT_PARAMS) else None
-    if value < low or (high is not None and value > high):
-        span = f"in [{low}, {high}]" if high is not None else f"at least {low}"
-        raise ValueError(f"{name} must be {span}, not {value!r}")
+def checked_params(params: dict[str, Any]) -> dict[str, Any]:
+    """``params`` unchanged if they make a valid :class:`qlap.params.Params` (names, types,
+    choices and each field's range, all from ``Params`` itself); ``ValueError`` naming the
+    field, the value and the range otherwise (a 422)."""
+    from qlap.params import Params
+
+    Params().with_overrides(params)
+    return params
 
 
 class RunCreate(BaseModel):
@@ -101,20 +74,14 @@ class RunCreate(BaseModel):
         default_factory=dict,
         max_length=200,
         description="QLAP parameters to change (qlap.params.Params fields), e.g. "
-        '{"min_pair_lift": 2, "action_choice": "iac"}; numbers finite and within range '
-        "(fractions in [0, 1], counts and sizes positive)",
+        '{"min_pair_lift": 2, "action_choice": "iac"}; each number within its field\'s '
+        "range (docs/parameters.md)",
     )
 
     @field_validator("params")
     @classmethod
     def _known_params(cls, params: dict[str, Any]) -> dict[str, Any]:
-        from qlap.params import Params
-
-        defaults = Params()
-        defaults.with_overrides(params)  # ValueError naming the field: a 422
-        for name, value in params.items():
-            check_param_range(name, value, getattr(defaults, name))
-        return params
+        return checked_params(params)
 
     @model_validator(mode="after")
     def _reveal_within_steps(self) -> RunCreate:

@@ -40,8 +40,10 @@ def landmarks(run_id: RunId, database: Database) -> Landmarks:
     last = runlog.latest_metrics(database, run_id)
     changes = runlog.rows_of(database, "landmark_changes", run_id)
     if last is None:
-        return Landmarks(step=None, landmarks={}, changes=changes)
-    return Landmarks(step=last["step"], landmarks=last["landmarks"] or {}, changes=changes)
+        return Landmarks.model_validate({"step": None, "landmarks": {}, "changes": changes})
+    return Landmarks.model_validate(
+        {"step": last["step"], "landmarks": last["landmarks"] or {}, "changes": changes}
+    )
 
 
 @router.get("/actions", response_model=Actions)
@@ -49,7 +51,9 @@ def actions(run_id: RunId, database: Database) -> Actions:
     """Each learned action (status, success rate, plans) and every status change (§6)."""
     step, learned = _latest(database, run_id)
     changes = runlog.rows_of(database, "action_changes", run_id)
-    return Actions(step=step, actions=learned.get("actions") or [], changes=changes)
+    return Actions.model_validate(
+        {"step": step, "actions": learned.get("actions") or [], "changes": changes}
+    )
 
 
 @router.get("/hierarchy")

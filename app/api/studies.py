@@ -21,14 +21,17 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Depends, HTTPException, Query, status
 from fastapi import Path as FastPath
 from fastapi.responses import PlainTextResponse
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from app.api.deps import error_responses, get_manager, get_settings
-from app.api.models import MAX_STEPS, Int
+from app.api.models import MAX_STEPS, Int, checked_params
 from app.runs.loop import EpisodeEnd
 from app.runs.manager import RunLimitReached, RunManager
+from app.runs.memory import MemoryBudgetExceeded, check_budget
 from app.settings import Settings
 from app.studies import experiment, report, study
+from app.studies.study import Condition
+from qlap.params import Params
 
 router = APIRouter(prefix="/api", tags=["studies"], responses=error_responses())
 SettingsDep = Annotated[Settings, Depends(get_settings)]
@@ -52,7 +55,7 @@ class StudyCreate(BaseModel):
     )
     agents: Int = Field(20, ge=1, le=MAX_AGENTS, description="agents per condition")
     steps: Int = Field(150_000, ge=1, le=MAX_STEPS, description="steps per phase")
-    conditions: list[Literal["transfer", "non-transfer"]] = Field(
+    conditions: list[Condition] = Field(
         default_factory=lambda: list(experiment.CONDITIONS), min_length=1, max_length=2
     )
     evaluate_every: Int = Field(10_000, ge=1, le=MAX_STEPS)
@@ -88,6 +91,24 @@ class StudyCreate(BaseModel):
         "folder (QLAP_DATA; made if missing), or an s3://, gs:// or az:// URL (default: the "
         "server's checkpoint folder)",
     )
+
+    params: dict[str, Any] = Field(
+        default_factory=dict,
+        max_length=200,
+        description="QLAP parameters of every agent (qlap.params.Params fields), e.g. "
+        '{"rest_ends_wait": false}; each number within its field\'s range (docs/parameters.md)',
+    )
+    keep_checkpoints: Int = Field(
+        1,
+        ge=0,
+        le=1_000_000,
+        description="agent checkpoints kept per run (1: the newest, all a resume needs; 0: all)",
+    )
+
+    @field_validator("params")
+    @classmethod
+    def _known_params(cls, params: dict[str, Any]) -> dict[str, Any]:
+        return checked_params(params)
 
     @model_validator(mode="after")
     def _how_it_runs(self) -> StudyCreate:
@@ -167,10 +188,16 @@ def create_study(body: StudyCreate, settings: SettingsDep, manager: Manager) -> 
             episodes=body.episodes,
             seed=body.seed,
             checkpoint_every=body.checkpoint_every,
+            params=Params().with_overrides(body.params),
             episode_end=body.episode_end,
         )
     except experiment.StudyError as error:
         raise HTTPException(422, str(error)) from None
+    for condition in config.conditions:  # each agent must fit a run's memory budget
+        try:
+            check_budget(study.run_config(config, condition, 0), settings.memory_budget)
+        except MemoryBudgetExceeded as error:
+            raise HTTPException(422, str(error)) from None
     try:
         record = experiment.open_study(settings.db_path, config, body.name)
     except experiment.StudyError as error:
@@ -206,7 +233,7 @@ def _local_store(settings: Settings, folder: str) -> None:
 
 def _execution(body: StudyCreate) -> list[str]:
     """The ``qlap experiment`` options of how a study runs (not part of its config)."""
-    options = ["--backend", body.backend]
+    options = ["--backend", body.backend, "--keep-checkpoints", str(body.keep_checkpoints)]
     if body.ray_address:
         options += ["--ray-address", body.ray_address]
     if body.checkpoints:
@@ -290,7 +317,7 @@ def get_csv(key: StudyKey, settings: SettingsDep) -> PlainTextResponse:
 def stop_study(key: StudyKey, settings: SettingsDep) -> Study:
     """Ask a running study to stop (its agents checkpoint); 409 when it is not running."""
     record = _study(settings, key)
-    if record.status != "running" or not record.process_alive:
+    if record.status != "running" or not record.process_alive or record.pid is None:
         raise HTTPException(status.HTTP_409_CONFLICT, f"study {record.id} is not running")
     os.kill(record.pid, signal.SIGTERM)
     return _model(settings, record)

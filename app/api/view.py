@@ -12,13 +12,14 @@ has one; otherwise it is refused before the handshake (HTTP 403).
 from __future__ import annotations
 
 import asyncio
-from typing import Annotated
+from typing import Annotated, Any
 
 import websockets
 from fastapi import APIRouter, Depends, Query, WebSocket, WebSocketDisconnect
 from fastapi import Path as FastPath
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from starlette.datastructures import Headers
+from websockets.typing import Subprotocol
 
 from app import db as runlog
 from app.api.deps import MAX_INT, RunId, error_responses, get_settings
@@ -71,10 +72,14 @@ def client_page_step(run_id: RunId, step: ViewStep) -> HTMLResponse:
     return _client_page()
 
 
+async def _no_app(scope: Any, receive: Any, send: Any) -> None:
+    raise RuntimeError("websocket_refusal uses only the guard's checks")
+
+
 def websocket_refusal(settings: Settings, headers: Headers, scheme: str) -> str | None:
     """Why the guard refuses this websocket handshake (``scheme`` ``ws`` or ``wss``), or None:
     the API's own checks of Host, Origin (a browser always sends one) and the token."""
-    guard = Guard(None, settings)
+    guard = Guard(_no_app, settings)  # its checks only
     if not guard.host_allowed(host_name(headers.get("host", ""))):
         return "this Host is not allowed"
     problem = _cross_origin(headers, "https" if scheme == "wss" else "http")
@@ -103,7 +108,7 @@ async def proxy(websocket: WebSocket, run_id: int | None = None, step: int | Non
     target = "".join(f"/{part}" for part in (run_id, step) if part is not None) or "/"
     async with websockets.connect(
         f"ws://127.0.0.1:{port}{target}",
-        subprotocols=offered or None,
+        subprotocols=[Subprotocol(p) for p in offered] or None,
         max_size=None,
         compression=None,
         open_timeout=30,

@@ -126,7 +126,10 @@ def playback(browser, base: str, run_id: int, seconds: float) -> list[dict]:
         last, ended = shown_step(page), time.perf_counter()
         said = re.search(r"showing ([\d,]+) steps/s \((\d+) frames/s\)", page.inner_text("body"))
         page.get_by_role("button", name="❚❚ pause").click()
-        asked = float(re.search(r"([\d ]+) steps/s", speed).group(1).replace(" ", ""))
+        wanted = re.search(r"([\d ]+) steps/s", speed)
+        if wanted is None or first is None or last is None:
+            raise RuntimeError(f"the dashboard shows no step or speed ({speed!r})")
+        asked = float(wanted.group(1).replace(" ", ""))
         results.append(
             {
                 "speed": speed,

@@ -190,7 +190,8 @@ def _print(args, record, outcomes: list[dict], seconds: float) -> None:
 
 
 class ProgressBars:
-    """One tqdm bar per condition, in agent steps, read from the log (works for any backend)."""
+    """One tqdm bar per condition, in agent steps (rate, ETA), read from the log (works for any
+    backend); none when stderr is no terminal (a study's log file)."""
 
     def __init__(self, db_path, study_id: int, config) -> None:
         from tqdm import tqdm
@@ -205,7 +206,8 @@ class ProgressBars:
                 unit_scale=True,
                 position=i,
                 leave=True,
-                mininterval=1 if interactive else 60,
+                file=sys.stderr,
+                disable=not interactive,
             )
             for i, c in enumerate(config.conditions)
         }

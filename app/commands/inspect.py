@@ -14,13 +14,15 @@ import itertools
 import json
 import math
 import time
+import typing
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from app.cli import CommandError, add_set_argument, parse_overrides
-from qlap.protocol import REPLACED
+from qlap.protocol import REPLACED, VariableKind
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,7 +71,7 @@ def learning_step(model, t: int) -> None:
     model.contexts.grow_contexts(t)
 
 
-def world_stream(seed: int, steps: int, params) -> Iterator[tuple[dict | None, object]]:
+def world_stream(seed: int, steps: int, params) -> Iterator[tuple[Any, Any]]:
     """Yield the world's variables, then (reading, babble) pairs from a babbling world."""
     from sim.world import World
 
@@ -90,7 +92,7 @@ REPLACED_COLUMN = "_replaced"
 """The trace's extra reading column: 1.0 on a new block's first reading (``sim`` REPLACED)."""
 
 
-def trace_stream(path: Path, steps: int) -> Iterator[tuple[dict | None, object]]:
+def trace_stream(path: Path, steps: int) -> Iterator[tuple[Any, Any]]:
     """The same as :func:`world_stream`, replayed from a recorded trace."""
     variables, readings, motors, motor_names = load_trace(path)
     yield None, variables
@@ -129,6 +131,12 @@ def record_trace(path: Path, seed: int, steps: int, params) -> None:
     )
 
 
+def _kind(text: str) -> VariableKind:
+    if text not in ("motor", "continuous", "nominal"):
+        raise CommandError(f"the trace has a variable of unknown kind {text!r}")
+    return typing.cast(VariableKind, text)
+
+
 def load_trace(path: Path):
     """``(variables, readings, motors, motor_names)`` of a trace from :func:`record_trace`."""
     from qlap.protocol import VariableSpec
@@ -140,7 +148,9 @@ def load_trace(path: Path):
             else np.zeros(len(data["names"]), dtype=bool)
         )
         variables = [
-            VariableSpec(str(n), str(k), float(lo), float(hi), tuple(json.loads(str(c))), bool(r))
+            VariableSpec(
+                str(n), _kind(str(k)), float(lo), float(hi), tuple(json.loads(str(c))), bool(r)
+            )
             for n, k, lo, hi, c, r in zip(
                 data["names"],
                 data["kinds"],
@@ -158,7 +168,7 @@ class FallWatch:
     """Where the block starts to fall: the edge variable's value at the first step ``z_f``
     drops from the table top faster than the dead-band.
 
-    Ground truth for the issue's last expectation, read from the world's readings (the model
+    Ground truth for the last of :func:`expectations`, read from the world's readings (the model
     does not see it).  The edge is the one the block is furthest over (smallest distance).
     """
 
@@ -212,7 +222,9 @@ HAND_BLOCK = ("x_rl", "x_lr", "y_tb", "x_rl'", "x_lr'", "y_tb'")
 
 
 def expectations(model, falls: list[tuple[str, float]]) -> dict:
-    """The issue's four expectations on the real world, checked on a learned model."""
+    """Four things the model should learn from babbling in the real world, checked: motor →
+    hand DBNs, hand–block contact landmarks, a DBN of the block's motion with a hand–block
+    context, and a landmark near where the block starts to fall off an edge."""
     motor_dbns = {}
     for motor, hand in HAND.items():
         for sign, positive in (("+", True), ("−", False)):
@@ -237,7 +249,7 @@ def expectations(model, falls: list[tuple[str, float]]) -> dict:
         and set(d.context) & set(HAND_BLOCK)
         and d.brel > 0.5
     ]
-    fall_edges = {}
+    fall_edges: dict[str, list[float]] = {}
     for edge, value in falls:
         fall_edges.setdefault(edge, []).append(value)
     edge_marks = {}
@@ -265,9 +277,9 @@ def expectations(model, falls: list[tuple[str, float]]) -> dict:
 
 
 def describe(
-    model, seed: int, steps: int, seconds: float, falls: list[tuple[str, float]] = ()
+    model, seed: int, steps: int, seconds: float, falls: Sequence[tuple[str, float]] = ()
 ) -> dict:
-    """A JSON-ready summary of what the model learned, with the issue's expectations."""
+    """A JSON-ready summary of what the model learned, with :func:`expectations`."""
     dbns = sorted(model.dbns.values(), key=lambda d: (-d.brel, d.id))
     return {
         "seed": seed,

@@ -112,18 +112,34 @@ def _config(args: argparse.Namespace):
     return config
 
 
-def _bar(snapshot: dict, steps: int, started: float) -> str:
-    step = snapshot["step"]
-    width = 30
-    done = int(width * step / steps) if steps else width
-    rate = snapshot.get("steps_per_second") or 0.0
-    actions = snapshot["actions"]
-    return (
-        f"\r[{'#' * done}{'.' * (width - done)}] {step}/{steps} {rate:6.0f} steps/s "
-        f"DBNs {snapshot['dbns']:3d} plans {snapshot['plans']:3d} "
-        f"closed {actions['closed']:2d} open {actions['open']:2d} "
-        f"{time.perf_counter() - started:6.0f}s"
-    )
+class ProgressBar:
+    """A tqdm bar on stderr in steps (rate, ETA), with the DBNs, plans and closed and open
+    actions of the latest snapshot; none when stderr is no terminal (a log file, a pipe)."""
+
+    def __init__(self, steps: int, start: int = 0) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(
+            total=steps,
+            initial=start,
+            unit="step",
+            unit_scale=True,
+            file=sys.stderr,
+            disable=not sys.stderr.isatty(),
+            dynamic_ncols=True,
+        )
+
+    def update(self, snapshot: dict) -> None:
+        actions = snapshot["actions"]
+        self.bar.set_postfix_str(
+            f"DBNs {snapshot['dbns']} plans {snapshot['plans']} "
+            f"closed {actions['closed']} open {actions['open']}",
+            refresh=False,
+        )
+        self.bar.update(snapshot["step"] - self.bar.n)
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 def _summary(loop, snapshot: dict, seconds: float) -> dict:
@@ -208,29 +224,33 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     snapshots = open(args.snapshots, "w", encoding="utf-8") if args.snapshots else None
     last: dict = {}
+    bar: ProgressBar | None = None
 
     def on_progress(snapshot: dict) -> None:
         last.clear()
         last.update(snapshot)
         if snapshots is not None:
             snapshots.write(json.dumps(snapshot, allow_nan=False) + "\n")
-        if not args.quiet:
-            print(_bar(snapshot, config.steps, started), end="", file=sys.stderr, flush=True)
+        if bar is not None:
+            bar.update(snapshot)
 
     try:
         loop = RunLoop(config, checkpoint_dir=args.checkpoint_dir, resume=args.resume)
     except ValueError as error:  # unknown hidden variable, unreadable checkpoint, ...
         raise CommandError(str(error)) from error
     with loop:
-        loop.run(on_progress=on_progress, progress_every=max(1, args.progress_every))
+        bar = None if args.quiet else ProgressBar(config.steps, loop.t)
+        try:
+            loop.run(on_progress=on_progress, progress_every=max(1, args.progress_every))
+        finally:
+            if bar is not None:
+                bar.close()
         if loop.checkpoint_dir is not None and config.checkpoint_every:
             loop.checkpoint()
         final = loop.snapshot() if not last or last["step"] != loop.t else last
         summary = _summary(loop, final, time.perf_counter() - started)
     if snapshots is not None:
         snapshots.close()
-    if not args.quiet:
-        print(file=sys.stderr)
     if args.json:
         print(json.dumps(summary, allow_nan=False))
     else:

@@ -454,7 +454,7 @@ def _push_link(agent, readings: dict, direction: str, edge: str, contact: str) -
 def _push_holds(dbn: dict | None) -> bool:
     """A push DBN (hand–block antecedent or context) above 0.75 whose plan succeeded at least
     :data:`MIN_PLAN_SUCCESSES` times at a rate of at least :data:`MIN_PLAN_RATE`."""
-    if not _holds(dbn):
+    if dbn is None or not _holds(dbn):
         return False
     plan = dbn["plan"]
     return plan["successes"] >= MIN_PLAN_SUCCESSES and plan["successes"] >= (

@@ -28,12 +28,6 @@ GLOSSARY = {
     "e_t": "the table's far edge minus the block's far side",
 }
 """What each variable measures; ``v'`` is the direction of change of ``v`` (+, 0, −)."""
-NOTATION = {
-    "x_rl→0": "x_rl reaches its landmark 0 (an event)",
-    "x_rl'→+": "x_rl starts to grow",
-    "qa(x_rl, 0)": "the action: make x_rl reach 0",
-    "brel": "how reliably the consequent follows the antecedent in the DBN's best context",
-}
 
 
 def hierarchy(structure: Mapping[str, Any]) -> dict[str, Any]:
@@ -56,8 +50,10 @@ def hierarchy(structure: Mapping[str, Any]) -> dict[str, Any]:
     return {"actions": nested, "motor_actions": motors, "glossary": GLOSSARY}
 
 
-_ACTION_KEYS = ("name", "event", "variable", "status", "rate", "attempts", "successes")
-_ACTION_KEYS += ("created_at", "calls")
+_ACTION_KEYS: tuple[str, ...] = (
+    *("name", "event", "variable", "status", "rate", "attempts", "successes"),
+    *("created_at", "calls"),
+)
 
 
 def _plan(plan_id: Any, plan: Mapping | None, dbn: Mapping | None, names: set[str]) -> dict:

@@ -171,10 +171,6 @@ class RunLoop:
     def t(self) -> int:
         return self.agent.t
 
-    @property
-    def revealed(self) -> bool:
-        return not getattr(self.world, "hidden", ())
-
     def _start_agent(self, resume: bool) -> Agent:
         latest = None
         if resume and self.checkpoint_dir is not None:

@@ -14,6 +14,7 @@ reason (:class:`DatabaseUnwritable`) while writes fail.
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import shutil
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 from multiprocessing.process import BaseProcess
 from multiprocessing.synchronize import Event
 from pathlib import Path
+from typing import TypeVar
 
 from app import db as runlog
 from app.db import ACTIVE_STATUSES, RunLog, RunNotFound
@@ -51,6 +53,8 @@ from app.runs.worker import (
     worker_phase,
 )
 from app.settings import Settings
+
+T = TypeVar("T")
 
 LOG = logging.getLogger("qlap.manager")
 WRITE_ERRORS = (sqlite3.Error, OSError)
@@ -112,7 +116,7 @@ class RunManager:
         LOG.warning("the run log cannot be written: %s", self.write_error)
         return DatabaseUnwritable(self.write_error)
 
-    def _write(self, action: Callable[[], object]) -> object:
+    def _write(self, action: Callable[[], T]) -> T:
         """Do one write to the log: :class:`DatabaseUnwritable` (and :attr:`write_error` set)
         when it fails, :attr:`write_error` cleared when it succeeds."""
         try:
@@ -267,7 +271,7 @@ class RunManager:
             self.log.db.execute(
                 "delete from structures where run_id = ? and step > ?", [run_id, step]
             )
-            self.log.db["runs"].update(
+            self.log.db.table("runs").update(
                 run_id,
                 {
                     "status": "created",
@@ -279,11 +283,6 @@ class RunManager:
                     "viser_port": None,
                 },
             )
-
-    def active(self) -> list[int]:
-        """Ids of the runs whose workers are alive."""
-        with self._lock:
-            return sorted(self._workers)
 
     # --- stopping ----------------------------------------------------------------------
 
@@ -340,7 +339,8 @@ class RunManager:
     def _kill_stopping(self, worker: Worker) -> None:
         """End a worker that did not stop within :data:`STOP_GRACE` (not finishing): its run is
         ``stopped`` with a note and resumes from its last checkpoint."""
-        phase = PHASES.get(worker_phase(worker.process), "starting")
+        number = worker_phase(worker.process)
+        phase = "starting" if number is None else PHASES.get(number, "starting")
         worker.process.kill()
         worker.process.join(2.0)
         note = (
@@ -463,9 +463,7 @@ class RunManager:
                 run = runlog.get_run(self.log.db, run_id)
                 if run["status"] in ACTIVE_STATUSES:
                     self._write(
-                        lambda run_id=run_id, reason=reason: self.log.set_status(
-                            run_id, "failed", error=reason
-                        )
+                        functools.partial(self.log.set_status, run_id, "failed", error=reason)
                     )
             except RunNotFound:
                 pass

@@ -13,7 +13,6 @@ from collections.abc import Callable
 
 REAL_TIME = 20.0
 """Steps per second of the paper's real time."""
-PACES = {"real time": REAL_TIME, "10×": 10 * REAL_TIME, "100×": 100 * REAL_TIME}
 READ_EVERY = 0.5
 """Seconds between looks at the run's pace in the log."""
 MAX_PACE = 1_000_000.0

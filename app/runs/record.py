@@ -81,7 +81,12 @@ class SceneRecorder:
         """Take the state after ``step`` (once per step; a repeated step is ignored)."""
         if step == self.last_step:
             return
-        if self._start is None or self._count == self.chunk_steps or step != self.last_step + 1:
+        if (
+            self._start is None
+            or self._count == self.chunk_steps
+            or self.last_step is None
+            or step != self.last_step + 1
+        ):
             self._new_chunk(step)
         position, orientation = world.block_pose()
         version = world.scene_version

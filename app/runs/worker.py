@@ -18,9 +18,9 @@ import signal
 import sys
 import time
 import traceback
+import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass
-from multiprocessing.context import BaseContext
 from multiprocessing.process import BaseProcess
 from multiprocessing.synchronize import Event
 from pathlib import Path
@@ -359,12 +359,22 @@ REASON_BYTES = 2048
 """Size of the shared array a worker leaves its failure reason in."""
 
 
+_SHARED: weakref.WeakKeyDictionary[BaseProcess, tuple[Any, Any, Any]] = weakref.WeakKeyDictionary()
+"""Each worker process's stop event, reason array and phase value, kept as long as the process
+object (the child unpickles them at its start: they must outlive a caller that drops them)."""
+
+
+def track(process: BaseProcess, stop_event: Any, reason: Any, phase: Any) -> None:
+    """Keep ``process``'s shared objects with it (:func:`worker_phase` reads its phase)."""
+    _SHARED[process] = (stop_event, reason, phase)
+
+
 def start_worker(
-    spec: WorkerSpec, context: BaseContext | None = None
+    spec: WorkerSpec,
 ) -> tuple[BaseProcess, Event, Any]:
     """Spawn a worker process for ``spec``; return it, its stop event and its reason array
-    (:func:`failure_reason` reads it).  Its phase (:data:`PHASES`) is ``process.qlap_phase``."""
-    context = context or multiprocessing.get_context("spawn")
+    (:func:`failure_reason` reads it).  Its phase (:data:`PHASES`): :func:`worker_phase`."""
+    context = multiprocessing.get_context("spawn")
     stop_event = context.Event()
     reason = context.Array("c", REASON_BYTES, lock=False)
     phase = context.Value("b", STARTING, lock=False)
@@ -375,16 +385,14 @@ def start_worker(
         daemon=True,
     )
     process.start()
-    # the child unpickles both at start: they must outlive a caller that drops them (`_`)
-    process.qlap_shared = (stop_event, reason, phase)
-    process.qlap_phase = phase
+    track(process, stop_event, reason, phase)
     return process, stop_event, reason
 
 
 def worker_phase(process: BaseProcess) -> int | None:
     """The phase (:data:`PHASES`) a process of :func:`start_worker` is in (None: unknown)."""
-    phase = getattr(process, "qlap_phase", None)
-    return None if phase is None else int(phase.value)
+    shared = _SHARED.get(process)
+    return None if shared is None else int(shared[2].value)
 
 
 def failure_reason(reason: Any) -> str | None:

@@ -41,6 +41,13 @@ class AgentTask:
     """The run's row, made by the driver before the task is sent."""
 
     @property
+    def run(self) -> int:
+        """The run's id (a task is sent only once the driver has made its row)."""
+        if self.run_id is None:
+            raise RuntimeError(f"agent {self.run_name} has no run row yet")
+        return self.run_id
+
+    @property
     def run_name(self) -> str:
         """The run's name in the log, unique within the study."""
         return f"{self.study_name}/{self.condition}/{self.index}"
@@ -104,7 +111,7 @@ def run_agent(task: AgentTask, channel=None) -> dict:
         status, step = _resume_and_drive(client, task)
         outcome = _agent_outcome(task, status, step)
     except Exception as error:
-        client.set_status(task.run_id, "failed", error=_describe(error))
+        client.set_status(task.run, "failed", error=_describe(error))
         outcome = _agent_outcome(task, "failed", step)
     finally:
         _BUSY.clear()
@@ -114,7 +121,7 @@ def run_agent(task: AgentTask, channel=None) -> dict:
 
 def _agent_outcome(task: AgentTask, status: str, step: int | None) -> dict:
     return {
-        "run_id": task.run_id,
+        "run_id": task.run,
         "condition": task.condition,
         "index": task.index,
         "status": status,
@@ -129,7 +136,7 @@ def _resume_and_drive(log, task: AgentTask) -> tuple[str, int]:
     from app.runs.record import SceneRecorder
     from app.runs.worker import StopRequested, Watch, interruptible_evaluations
 
-    run_id = task.run_id
+    run_id = task.run
     store = CheckpointStore(task.checkpoint_root)
     folder, resume = store.prepare(run_id)
     config = run_config(task.config, task.condition, task.index)

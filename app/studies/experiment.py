@@ -207,17 +207,22 @@ def _run_on_processes(
     )
     futures = [pool.submit(run_agent, task) for task in tasks]
     try:
-        _wait(futures, lambda: (sink.drain(), on_poll()))
+
+        def poll() -> None:
+            sink.drain()
+            on_poll()
+
+        _wait(futures, poll)
     except BaseException:
         # Ask the running agents to checkpoint and leave; queued ones never start. What the
         # ones that ran logged on their way out is written before this process goes.
         stop.set()
         pool.shutdown(wait=True, cancel_futures=True)
-        started = {t.run_id for t, f in zip(tasks, futures, strict=True) if not f.cancelled()}
+        started = {t.run for t, f in zip(tasks, futures, strict=True) if not f.cancelled()}
         sink.wait_for(started, timeout=10.0)
         raise
     pool.shutdown(wait=True)
-    sink.wait_for({task.run_id for task in tasks}, timeout=60.0)
+    sink.wait_for({task.run for task in tasks}, timeout=60.0)
     channel.close()
 
 
@@ -271,7 +276,7 @@ def _run_on_ray(
                 on_poll()
                 last_poll = time.monotonic()
         ray.get(refs)
-        sink.wait_for({task.run_id for task in tasks}, timeout=60.0)
+        sink.wait_for({task.run for task in tasks}, timeout=60.0)
     finally:
         if started_here:
             ray.shutdown()
@@ -310,19 +315,14 @@ def _run_step(log, run_id: int) -> int:
 def _outcome(log, task: AgentTask) -> dict:
     """A task's outcome as the log has it (the driver's view, whatever happened to the
     agent's process)."""
-    row = next(log.db.query("select status, step from runs where id = ?", [task.run_id]))
+    row = next(log.db.query("select status, step from runs where id = ?", [task.run]))
     status = row["status"]
     if status not in ("finished", "failed"):
         status = "interrupted"
     return {
-        "run_id": task.run_id,
+        "run_id": task.run,
         "condition": task.condition,
         "index": task.index,
         "status": status,
         "step": int(row["step"] or 0),
     }
-
-
-def wall_time_per_agent_step(started: float, agent_steps: int) -> float:
-    """Seconds of wall time per agent step (the README's speed figure)."""
-    return (time.time() - started) / max(agent_steps, 1)

@@ -101,7 +101,6 @@ class Sink:
         """Whether the agents' pids are this machine's (a process pool); on a cluster a run's
         pid is the driver's, the process whose life decides whether it is still going."""
         self.outcomes: dict[int, dict] = {}
-        self.batches = 0
 
     def drain(self) -> int:
         """Apply every batch waiting on the channel; how many there were."""
@@ -117,7 +116,6 @@ class Sink:
                 raise
             self.apply(batch)
             count += 1
-        self.batches += count
         return count
 
     def apply(self, batch: list[tuple[str, tuple, dict]]) -> None:

@@ -59,11 +59,6 @@ class CheckpointStore:
         else:
             self._fs, self._base = None, str(Path(self.root))
 
-    @property
-    def is_local(self) -> bool:
-        """Whether agents checkpoint straight into the store (a folder), not into a copy."""
-        return self._fs is None
-
     # --- paths ---------------------------------------------------------------------------
 
     def run_path(self, run_id: int) -> str:
@@ -86,7 +81,7 @@ class CheckpointStore:
     def steps(self, run_id: int) -> list[int]:
         """The steps of run ``run_id``'s checkpoints in the store, oldest first."""
         names = set(self._list(run_id))
-        found = {_step_of(n) for n in names} - {None}
+        found = {s for s in map(_step_of, names) if s is not None}
         return sorted(s for s in found if f"step-{s}.json" in names and f"step-{s}.npz" in names)
 
     # --- the driver's side ---------------------------------------------------------------
@@ -157,10 +152,12 @@ class CheckpointStore:
         folder = Path(tempfile.mkdtemp(prefix=f"qlap-run-{run_id}-"))
         if step is None:
             return folder, False
+        fs = self._fs
+        assert fs is not None, "a store without a local folder is remote"
         for name in (f"step-{step}.json", f"step-{step}.npz", LOOP_STATE):
             remote = f"{self.run_path(run_id)}/{name}"
-            if self._fs.exists(remote):
-                self._fs.get(remote, str(folder / name))
+            if fs.exists(remote):
+                fs.get(remote, str(folder / name))
         return folder, True
 
     def push(self, run_id: int, folder: Path, step: int) -> None:

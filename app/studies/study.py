@@ -27,7 +27,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import sqlite_utils
@@ -41,7 +41,8 @@ from qlap.params import Params
 STATUSES = ("created", "running", "finished", "interrupted", "failed")
 
 
-CONDITIONS = ("transfer", "non-transfer")
+Condition = Literal["transfer", "non-transfer"]
+CONDITIONS: tuple[Condition, ...] = ("transfer", "non-transfer")
 """The paper's two conditions, in this fixed order (it decides the seed streams)."""
 TASK_VARIABLES = ("bang", "z_f")
 """Hidden from the transfer condition during its first phase [paper]."""
@@ -137,7 +138,7 @@ def run_config(config: StudyConfig, condition: str, index: int):
     """The :class:`app.runs.loop.RunConfig` of one agent (the paper's Section IV.C)."""
     from app.runs.loop import RunConfig
 
-    common = dict(
+    common: dict[str, Any] = dict(
         seed=agent_seed(config.seed, condition, index),
         evaluate_every=config.evaluate_every,
         evaluation_episodes=config.episodes,
@@ -212,9 +213,9 @@ def ensure_table(db: sqlite_utils.Database) -> None:
     if "studies" in db.table_names():
         for column in ("checkpoints", "pid_started"):
             if column not in db["studies"].columns_dict:
-                db["studies"].add_column(column, str)
+                db.table("studies").add_column(column, str)
         return
-    db["studies"].create(
+    db.table("studies").create(
         {
             "id": int,
             "name": str,
@@ -231,7 +232,7 @@ def ensure_table(db: sqlite_utils.Database) -> None:
         not_null={"name", "config", "status", "created"},
         if_not_exists=True,
     )
-    db["studies"].create_index(["name"], unique=True, if_not_exists=True)
+    db.table("studies").create_index(["name"], unique=True, if_not_exists=True)
 
 
 def create_study(db_path: str | Path, name: str, config: dict) -> StudyRecord:
@@ -243,8 +244,9 @@ def create_study(db_path: str | Path, name: str, config: dict) -> StudyRecord:
             "status": "created",
             "created": now(),
         }
-        study_id = db["studies"].insert(row).last_pk
-        return _record(db["studies"].get(study_id))
+        study_id = db.table("studies").insert(row).last_pk
+        assert study_id is not None, "sqlite gave the new study no id"
+        return _record(db.table("studies").get(study_id))
 
 
 def find_study(db_path: str | Path, key: int | str) -> StudyRecord:
@@ -274,15 +276,15 @@ def set_status(
     update["pid_started"] = process_start() if status == "running" else None
     update["finished"] = now() if status in ("finished", "failed", "interrupted") else None
     with connect(db_path) as db:
-        db["studies"].update(study_id, update)
-        return _record(db["studies"].get(study_id))
+        db.table("studies").update(study_id, update)
+        return _record(db.table("studies").get(study_id))
 
 
 def set_checkpoints(db_path: str | Path, study_id: int, root: str) -> StudyRecord:
     """Record the checkpoint store of a study (its first run chooses it)."""
     with connect(db_path) as db:
-        db["studies"].update(study_id, {"checkpoints": root})
-        return _record(db["studies"].get(study_id))
+        db.table("studies").update(study_id, {"checkpoints": root})
+        return _record(db.table("studies").get(study_id))
 
 
 def _record(row: dict) -> StudyRecord:

@@ -121,10 +121,10 @@ def segment(start: np.ndarray, end: np.ndarray, width: float, colour) -> Box:
     rotation = transforms.SO3.from_matrix(np.stack([u, v, w], axis=1)).wxyz
     centre = (start + end) / 2
     return Box(
-        tuple(float(c) for c in centre),
+        (float(centre[0]), float(centre[1]), float(centre[2])),
         (length, width, width),
         colour,
-        tuple(float(q) for q in rotation),
+        (float(rotation[0]), float(rotation[1]), float(rotation[2]), float(rotation[3])),
     )
 
 

@@ -43,11 +43,12 @@ class _Window:
             return None
         row = self.rows[index]
         at = bisect.bisect_right(self.focus_steps, step) - 1
-        change = self.focus[at] if at >= 0 else [step, "none", []]
+        change: list[Any] = self.focus[at] if at >= 0 else [step, "none", []]
         # rounded as GET /api/runs/{id}/scene rounds them, so both say the same numbers
-        values = dict(zip(FIELDS, (round(float(v), 4) for v in row), strict=True))
+        values: dict[str, Any] = dict(zip(FIELDS, (round(float(v), 4) for v in row), strict=True))
         values["flags"] = int(values["flags"])
-        return Frame(step=step, exploration=change[1], stack=tuple(change[2]), **values)
+        exploration, stack = str(change[1]), tuple(str(item) for item in change[2])
+        return Frame(step=step, exploration=exploration, stack=stack, **values)
 
 
 class RunRecord:

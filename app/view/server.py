@@ -85,7 +85,7 @@ class SceneView:
                 shape,
                 run_id=run,
                 step=step,
-                on_close=lambda timeline: self.timelines.pop(client.client_id, None),
+                on_close=lambda timeline: self._forget(client.client_id),
             )
 
         @server.on_client_disconnect
@@ -95,6 +95,10 @@ class SceneView:
                 timeline.close()
 
         return server
+
+    def _forget(self, client_id: int) -> None:
+        """A tab's timeline closed itself: it is no longer one of :attr:`timelines`."""
+        self.timelines.pop(client_id, None)
 
     def stop(self) -> None:
         with self._lock:
@@ -110,7 +114,7 @@ def _request_path(server: viser.ViserServer, client: viser.ClientHandle) -> str:
     request holds the path).  Empty when this viser version keeps it elsewhere."""
     try:
         connection = server._websock_server._live_connections[client.client_id]
-        return str(connection.request.path)
+        return str(getattr(connection.request, "path"))  # noqa: B009 (None has no path either)
     except (AttributeError, KeyError):
         LOG.warning("viser's connection has no request path: the view opens the newest run")
         return ""

@@ -288,20 +288,30 @@ class Timeline:
         self.status.content = f"**{run_label(run)}**, {run['status']}; {span}{following}"
 
     def _refresh_live(self, db: Any) -> None:
-        before = self.record.last
-        self.record.refresh()
-        if self.record.last != before:
-            self.slider.min = self.record.first
-            self.slider.max = max(self.record.last, self.record.first + 1)
+        record = self.record
+        if record is None:
+            return
+        before = record.last
+        record.refresh()
+        first, last = record.first, record.last
+        if last != before and first is not None and last is not None:
+            self.slider.min = first
+            self.slider.max = max(last, first + 1)
             self._show_status()
             if before is None and self.follow:
-                self.position = float(self.record.last)
+                self.position = float(last)
 
     def _set_playing(self, playing: bool) -> None:
         record = self.record
         if playing and record is not None and record.last is not None:
-            if self.step is not None and self.step >= record.last and not self.follow:
-                self._show(record.first)
+            first = record.first
+            if (
+                self.step is not None
+                and self.step >= record.last
+                and not self.follow
+                and first is not None
+            ):
+                self._show(first)
             self.position = float(self.step or 0)
         self.playing = playing and record is not None
         self.play.label = "❚❚ pause" if self.playing else "▶ play"
@@ -325,7 +335,7 @@ class Timeline:
 
     def _advance(self, elapsed: float) -> None:
         record = self.record
-        if record.last is None:
+        if record is None or record.last is None:
             return
         speed = self.rate()
         if self.follow:
@@ -339,7 +349,7 @@ class Timeline:
     def _show(self, step: int) -> None:
         record = self.record
         frame = record.nearest(step) if record is not None else None
-        if frame is None:
+        if record is None or frame is None or record.first is None or record.last is None:
             return
         landmarks = record.landmarks(frame.step) if self.landmarks_on else None
         with self.client.atomic():

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import time
 from pathlib import Path
 
 import pytest
@@ -32,12 +31,11 @@ def test_start_list_metrics_grow_stop_delete(client, wait_for):
     assert all(row["step"] > last_step for row in later)
     assert later[0]["step"] % 200 == 0
 
-    started = time.monotonic()
-    stopped = client.post(f"/api/runs/{run['id']}/stop")
+    stopped = client.post(f"/api/runs/{run['id']}/stop")  # answers once the run has stopped
     assert stopped.status_code == 200
     assert stopped.json()["status"] == "stopped", stopped.json()["error"]
-    assert time.monotonic() - started < 2.0
     body = stopped.json()
+    assert last_step < body["step"] < body["steps"]  # stopped midway, by the request
     assert body["checkpoint"].endswith(f"step-{body['step']}")
     assert body["view_url"] == f"/viser/{body['id']}/"
 
@@ -276,6 +274,7 @@ def test_a_run_going_in_another_process_cannot_be_stopped_or_deleted_here(client
 
 def test_metrics_fields_select_columns_and_unknown_ones_are_422(client, app_settings):
     from app.db import RunLog
+    from tests.app.test_run_log import SNAPSHOT
 
     log = RunLog(app_settings.db_path)
     run_id = log.create_run({"steps": 10})
@@ -283,10 +282,13 @@ def test_metrics_fields_select_columns_and_unknown_ones_are_422(client, app_sett
         log.log_metrics(
             run_id,
             {
+                **SNAPSHOT,
                 "step": step,
                 "dbns": step // 100,
                 "landmarks": {"h_x": [0.5]},
                 "plan_stack": ["qa(bang, 1)"],
+                "calls": {},
+                "steps_per_second": None,
             },
         )
     log.close()

@@ -3,6 +3,7 @@ tiny study lands in the log, its report agrees with the log, the same seed gives
 and a study killed midway resumes to the same result (§9)."""
 
 import csv
+import json
 import os
 import signal
 import subprocess
@@ -157,15 +158,18 @@ def test_report_files_agree_with_the_log(tiny, tmp_path, capsys):
     out = tmp_path / "report"
     assert main(["report", "tiny", "--db", str(tiny), "--out", str(out), "--no-png"]) == 0
     assert "| condition | agents | area under reward curve" in capsys.readouterr().out
-    for name in (
-        "fig3_reward.html",
-        "fig4_bang_calls.html",
-        "fig5_hand_block_calls.html",
-        "fig6_dbns.html",
-        "agents.csv",
-        "summary.md",
-    ):
-        assert (out / name).stat().st_size > 0
+    from app.studies.report import FIGURES
+
+    for figure in FIGURES:  # each figure's page carries its title (JSON-escaped by plotly)
+        page = (out / f"{figure.key}.html").read_text(encoding="utf-8")
+        assert json.dumps(figure.title)[1:-1] in page, figure.key
+    assert [f.key for f in FIGURES] == [
+        "fig3_reward",
+        "fig4_bang_calls",
+        "fig5_hand_block_calls",
+        "fig6_dbns",
+    ]
+    assert "| condition | agents | area under reward curve" in (out / "summary.md").read_text()
     rows = list(csv.DictReader((out / "agents.csv").open()))
     assert len(rows) == 12
     log = db.connect(tiny, readonly=True)

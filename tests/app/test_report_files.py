@@ -9,6 +9,7 @@ import pytest
 from app import db
 from app.studies import report, study
 from app.studies.experiment import StudyConfig, open_study
+from tests.app.test_run_log import EVALUATION, SNAPSHOT
 
 CONFIG = StudyConfig(agents=2, steps=20_000, evaluate_every=10_000, episodes=2)
 
@@ -45,25 +46,42 @@ def logged(tmp_path):
         offset = 20_000 if condition == "transfer" else 0
         if condition == "transfer":
             log.log_metrics(
-                run, {"step": 20_000, "dbns": 7, "calls_total": calls(0, (40, 5), (10, 5))}
+                run,
+                {**SNAPSHOT, "step": 20_000, "dbns": 7, "calls_total": calls(0, (40, 5), (10, 5))},
             )
         log.log_metrics(
             run,
-            {"step": offset + 10_000, "dbns": 9 + index, "calls_total": calls(4, (10, 2), (1, 3))},
+            {
+                **SNAPSHOT,
+                "step": offset + 10_000,
+                "dbns": 9 + index,
+                "calls_total": calls(4, (10, 2), (1, 3)),
+            },
         )
-        log.log_metrics(run, {"step": offset + 10_500, "dbns": 99, "calls_total": {}})
+        log.log_metrics(run, {**SNAPSHOT, "step": offset + 10_500, "dbns": 99, "calls_total": {}})
         log.log_metrics(
-            run, {"step": offset + 20_000, "dbns": 12, "calls_total": calls(10, (12, 10), (1, 5))}
+            run,
+            {
+                **SNAPSHOT,
+                "step": offset + 20_000,
+                "dbns": 12,
+                "calls_total": calls(10, (12, 10), (1, 5)),
+            },
         )
         log.log_evaluation(
             run,
             offset + 10_000,
-            {"mean_reward": first, "baseline_mean_reward": -3.0, "success_rate": 0.5},
+            {**EVALUATION, "mean_reward": first, "baseline_mean_reward": -3.0, "success_rate": 0.5},
         )
         log.log_evaluation(
             run,
             offset + 20_000,
-            {"mean_reward": second, "baseline_mean_reward": -2.0, "success_rate": 1.0},
+            {
+                **EVALUATION,
+                "mean_reward": second,
+                "baseline_mean_reward": -2.0,
+                "success_rate": 1.0,
+            },
         )
     log.close()
     return path, study.find_study(path, "hand-made")

@@ -17,6 +17,8 @@ SNAPSHOT = {
     "landmarks": {"h_x": [1.5], "x_rl": [-0.5, 0.0]},
     "calls": {"x_rl→(0, +∞)": {"exploration": 4, "subaction": 1}},
     "calls_total": {"x_rl→(0, +∞)": {"exploration": 9, "subaction": 2}},
+    "bang_action": False,
+    "bang_calls": {"interval": 0, "total": 0},
     "exploration_action": "x_rl→(0, +∞)",
     "plan_stack": ["x_rl→(0, +∞)", "u_x→(0, +∞)"],
     "steps_per_second": 812.5,
@@ -24,6 +26,23 @@ SNAPSHOT = {
     "replacement_reasons": {"fell": 1, "out_of_reach": 1},
     "block_moved_steps": 37,
 }
+
+
+"""A complete metrics snapshot (every field of ``app.db.METRICS_FIELDS``): tests log
+``{**SNAPSHOT, ...}`` with what they look at."""
+
+EVALUATION = {
+    "mean_reward": -1.5,
+    "stderr": 0.2,
+    "success_rate": 0.1,
+    "baseline_mean_reward": -2.9,
+    "baseline_stderr": 0.05,
+    "rewards": [0.0] * 100,
+    "called_episodes": 40,
+    "paired_difference": 1.4,
+    "paired_stderr": 0.3,
+}
+"""A complete evaluation (every field of ``app.db.EVALUATION_FIELDS``)."""
 
 
 @pytest.fixture
@@ -93,18 +112,33 @@ def test_metrics_are_buffered_until_flush(log, tmp_path):
 
 def test_nested_calls_interval_and_total_are_split(log):
     run_id = log.create_run({"steps": 10})
-    snapshot = {
-        "step": 1,
-        "calls": {
-            "interval": {"a": {"exploration": 1, "subaction": 0}},
-            "total": {"a": {"exploration": 5, "subaction": 2}},
-        },
+    snapshot = {k: v for k, v in SNAPSHOT.items() if k != "calls_total"}
+    snapshot["calls"] = {
+        "interval": {"a": {"exploration": 1, "subaction": 0}},
+        "total": {"a": {"exploration": 5, "subaction": 2}},
     }
     log.log_metrics(run_id, snapshot)
     log.flush()
     (row,) = runlog.metrics(log.db, run_id)
     assert row["calls"] == {"a": {"exploration": 1, "subaction": 0}}
     assert row["calls_total"] == {"a": {"exploration": 5, "subaction": 2}}
+
+
+@pytest.mark.parametrize("field", runlog.METRICS_FIELDS)
+def test_a_snapshot_without_a_field_is_refused_naming_it(log, field):
+    run_id = log.create_run({"steps": 10})
+    with pytest.raises(runlog.MissingFields, match=f"^a row of metrics needs {field};"):
+        log.log_metrics(run_id, {k: v for k, v in SNAPSHOT.items() if k != field})
+    log.flush()
+    assert runlog.metrics(log.db, run_id) == []
+
+
+@pytest.mark.parametrize("field", runlog.EVALUATION_FIELDS)
+def test_an_evaluation_without_a_field_is_refused_naming_it(log, field):
+    run_id = log.create_run({"steps": 10})
+    with pytest.raises(runlog.MissingFields, match=f"^a row of evaluations needs {field};"):
+        log.log_evaluation(run_id, 10_000, {k: v for k, v in EVALUATION.items() if k != field})
+    assert runlog.rows_of(log.db, "evaluations", run_id) == []
 
 
 def test_since_returns_only_later_steps(log):
@@ -121,14 +155,7 @@ def test_evaluations_changes_and_structure(log):
     log.log_evaluation(
         run_id,
         10_000,
-        {
-            "mean_reward": -1.5,
-            "stderr": 0.2,
-            "success_rate": 0.1,
-            "baseline_mean_reward": -2.9,
-            "baseline_stderr": 0.05,
-            "rewards": [0.0] * 100,
-        },
+        EVALUATION,
     )
     log.log_landmark_change(run_id, 2000, "x_rl", 0.0)
     log.log_action_change(run_id, 4000, "bang→1", "open", None)
@@ -144,9 +171,9 @@ def test_evaluations_changes_and_structure(log):
         "baseline_mean_reward": -2.9,
         "baseline_stderr": 0.05,
         "episodes": 100,
-        "called_episodes": None,
-        "paired_difference": None,
-        "paired_stderr": None,
+        "called_episodes": 40,
+        "paired_difference": 1.4,
+        "paired_stderr": 0.3,
     }
     (landmark,) = runlog.rows_of(log.db, "landmark_changes", run_id)
     assert (landmark["variable"], landmark["value"], landmark["change"]) == ("x_rl", 0.0, "added")

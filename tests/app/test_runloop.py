@@ -108,7 +108,8 @@ def test_runs_evaluates_checkpoints_and_reports(tmp_path):
     ]
     snapshot = progress[-1]
     assert snapshot["steps_per_second"] > 0 and snapshot["evaluations"] == 2
-    assert snapshot["blocks_replaced"] >= 0 and snapshot["hidden"] == []
+    assert snapshot["blocks_replaced"] == 6 and snapshot["replacement_reasons"] == {"fell": 6}
+    assert snapshot["hidden"] == []
     assert json.loads(json.dumps(snapshot, allow_nan=False)) == snapshot
 
 
@@ -292,3 +293,38 @@ def test_qlap_run_set_overrides_a_parameter_and_names_bad_ones(tmp_path, capsys)
     ):
         assert main(["run", "--steps", "10", "--set", item]) == 2
         assert message in capsys.readouterr().err
+
+
+def _snapshot(step: int) -> dict:
+    return {"step": step, "dbns": 7, "plans": 2, "actions": {"closed": 1, "open": 3}}
+
+
+def test_qlap_run_s_bar_shows_rate_eta_and_counts_on_a_terminal(monkeypatch):
+    import io
+    import sys
+
+    from app.commands.run import ProgressBar
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    terminal = Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    bar = ProgressBar(1000)
+    bar.update(_snapshot(400))
+    bar.update(_snapshot(1000))
+    bar.close()
+    last = terminal.getvalue().split("\r")[-1]
+    assert " 1.00k/1.00k [" in last and "step/s" in last  # done, its rate
+    assert last.rstrip().endswith("DBNs 7 plans 2 closed 1 open 3]")
+    assert "<00:00" in terminal.getvalue()  # the time left
+
+
+def test_qlap_run_s_bar_prints_nothing_off_a_terminal(capsys):
+    from app.commands.run import ProgressBar
+
+    bar = ProgressBar(1000)
+    bar.update(_snapshot(1000))
+    bar.close()
+    assert capsys.readouterr().err == ""

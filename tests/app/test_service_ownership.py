@@ -132,11 +132,12 @@ def client_factory(app_settings):
 def _stuck_worker(manager, phase: int):
     """A worker process that never looks at its stop event, in ``phase``."""
     from app.runs.manager import Worker
+    from app.runs.worker import track
 
     context = multiprocessing.get_context("spawn")
     process = context.Process(target=time.sleep, args=(600,), daemon=True)
     process.start()
-    process.qlap_phase = context.Value("b", phase, lock=False)
+    track(process, None, None, context.Value("b", phase, lock=False))
     run_id = manager.log.create_run({"steps": 10})
     manager.log.update_run(run_id, status="running", pid=process.pid)
     manager._workers[run_id] = Worker(run_id, process, context.Event())
@@ -160,7 +161,7 @@ def test_a_stop_ends_a_worker_stuck_starting_or_stepping_within_2_s(app_settings
             f"stopped while {name}: it did not stop within 1.5 s, so it was ended; "
             "it resumes from its last checkpoint",
         )
-        assert manager.active() == []
+        assert manager.budget_used() == 0  # no worker counted any more
     finally:
         manager.shutdown(timeout=5)
 

@@ -15,6 +15,7 @@ import sqlite3
 import httpx
 
 from app import db as runlog
+from tests.app.test_run_log import SNAPSHOT
 
 READONLY = "attempt to write a readonly database"
 
@@ -291,7 +292,7 @@ def test_a_long_replay_goes_out_in_messages_of_100_rows(client, app_settings):
     log = runlog.RunLog(app_settings.db_path)
     run_id = log.create_run({"steps": 25_000})
     for step in range(100, 25_001, 100):
-        log.log_metrics(run_id, {"step": step, "dbns": step // 100})
+        log.log_metrics(run_id, {**SNAPSHOT, "step": step, "dbns": step // 100})
     log.set_status(run_id, "finished")
     log.close()
     events = events_of(client.get(f"/api/runs/{run_id}/events").text)

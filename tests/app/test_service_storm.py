@@ -20,6 +20,7 @@ import httpx
 import pytest
 
 from app import db as runlog
+from tests.app.test_run_log import SNAPSHOT
 
 CLIENTS = int(os.environ.get("STORM_CLIENTS", "200"))
 ROWS = 2000
@@ -43,6 +44,7 @@ def big_run(path) -> int:
         log.log_metrics(
             run_id,
             {
+                **SNAPSHOT,
                 "step": step * 100,
                 "calls": calls,
                 "calls_total": calls,
@@ -122,13 +124,14 @@ def test_200_streams_leave_the_api_answering_and_memory_flat(tmp_path):
             time.sleep(0.1)
         before = peak_rss_mb(server.pid)
         latencies: list[float] = []
+        statuses: list[int] = []  # every poll's status, asserted below in the test's thread
         done = threading.Event()
 
         def poll() -> None:
             with httpx.Client(timeout=60) as http:
                 while not done.is_set():
                     started = time.perf_counter()
-                    assert http.get(f"{base}/api/runs/{run_id}").status_code == 200
+                    statuses.append(http.get(f"{base}/api/runs/{run_id}").status_code)
                     latencies.append(time.perf_counter() - started)
                     time.sleep(0.05)
 
@@ -148,9 +151,10 @@ def test_200_streams_leave_the_api_answering_and_memory_flat(tmp_path):
             f"max {latencies[-1] * 1000:.0f} ms; server peak RSS {before:.0f} → {peak:.0f} MB"
         )
         assert set(counts) <= {200, 429} and counts.get(200, 0) >= min(CLIENTS, 32)
-        # every poll answered 200 during the storm (checked in poll()); its latency is printed,
-        # a measurement and no assertion: on a loaded machine it is the machine's, not the code's
-        assert latencies
+        assert not poller.is_alive()
+        # every poll answered 200 during the storm; its latency is printed, a measurement and
+        # no assertion: on a loaded machine it is the machine's, not the code's
+        assert statuses and set(statuses) == {200}
         assert peak < 500
     finally:
         server.send_signal(signal.SIGINT)

@@ -8,6 +8,8 @@ import json
 
 import pytest
 
+from tests.app.test_run_log import SNAPSHOT
+
 BIG = str(2**63)
 
 
@@ -17,7 +19,7 @@ def logged_run(app_settings, rows=2, status=None):
     log = RunLog(app_settings.db_path)
     run_id = log.create_run({"steps": 10})
     for step in range(1, rows + 1):
-        log.log_metrics(run_id, {"step": step * 100, "dbns": step})
+        log.log_metrics(run_id, {**SNAPSHOT, "step": step * 100, "dbns": step})
     if status:
         log.set_status(run_id, status)
     log.close()
@@ -69,11 +71,17 @@ def test_out_of_range_ids_in_writes_are_422(client):
             "body: Value error, reveal_at (101) must not be beyond steps (100)",
         ),
         ({"evaluate_every": 2**63}, "evaluate_every: Input should be less than or equal to"),
-        ({"params": {"soon_window": -10}}, "params: Value error, soon_window must be at least 1"),
-        ({"params": {"epsilon": 1.5}}, "params: Value error, epsilon must be in [0, 1], not 1.5"),
+        (
+            {"params": {"soon_window": -10}},
+            "params: Value error, soon_window = -10 is out of range: an integer in [1, 1000000000]",
+        ),
+        (
+            {"params": {"epsilon": 1.5}},
+            "params: Value error, epsilon = 1.5 is out of range: a number in [0.0, 1.0]",
+        ),
         (
             {"params": {"min_pair_lift": -1.0}},
-            "params: Value error, min_pair_lift must be at least 0",
+            "params: Value error, min_pair_lift = -1.0 is out of range: a number in [0.0, 10",
         ),
         ({"params": {"rest_ends_wait": 1}}, "params: Value error, bad value for rest_ends_wait"),
     ],
@@ -90,7 +98,8 @@ def test_params_must_be_finite(client, number):
     body = f'{{"params": {{"min_pair_lift": {number}}}}}'
     response = client.post("/api/runs", content=body, headers={"Content-Type": "application/json"})
     assert response.status_code == 422
-    assert "min_pair_lift must be a finite number" in response.json()["message"]
+    assert "min_pair_lift = " in response.json()["message"]
+    assert "is out of range: a number in [0.0, 1000000000]" in response.json()["message"]
 
 
 def test_a_negative_param_whose_default_is_negative_is_fine():

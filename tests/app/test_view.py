@@ -22,6 +22,7 @@ from app.schema import connect
 from app.view.draw import Frame, elbow, landmark_planes, moving_boxes, wxyz
 from app.view.frames import RunRecord
 from app.view.server import parse_target
+from tests.app.test_run_log import SNAPSHOT
 
 PROTOCOL = f"viser-v{viser.__version__}"
 
@@ -47,7 +48,7 @@ def recorded_run(settings, steps: int = 40, status: str = "finished") -> int:
             }
         ]
     )
-    log.log_metrics(run_id, {"step": 0, "landmarks": {"x_rl": [0.0], "e_r": [1.5]}})
+    log.log_metrics(run_id, {**SNAPSHOT, "step": 0, "landmarks": {"x_rl": [0.0], "e_r": [1.5]}})
     log.log_step(run_id, steps)
     log.flush()
     log.set_status(run_id, status)

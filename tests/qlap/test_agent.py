@@ -24,13 +24,15 @@ U_MINUS = Event("u", -math.inf, 0.0)
 X_UP = Event("x'", 0.0, math.inf)
 X_DOWN = Event("x'", -math.inf, 0.0)
 LIGHT_OFF = Event("light", 0.0, 0.0)
+CLOSED_IN_THE_LINE_WORLD = ["qa(light, 0)", "qa(light, 1)", "qa(x', (-∞, 0))", "qa(x', (0, +∞))"]
+"""The actions the grown agent (seed 5, 20 000 steps) has closed."""
 
 FAST = replace(
     Params(),
     learning_period=500,
     babble_only_steps=3000,
     min_landmark_gain=10.0,  # no context landmarks
-    min_event_landmark_probability=1.1,  # no event landmarks
+    min_landmark_crossings=10**9,  # no event landmarks
 )
 
 
@@ -118,19 +120,21 @@ def test_learns_the_light_action_and_reuses_the_first_level_as_subaction(grown):
 
 def test_a_closed_action_keeps_only_its_plans_among_dbns_predicting_its_event(grown):
     agent, _ = grown
-    for action in agent.actions.values():
-        if not action.motor and action.status(agent.params) == CLOSED:
-            predicting = [d.id for d in agent.model.dbns.values() if d.consequent == action.goal]
-            assert sorted(predicting) == sorted(action.plans)
+    closed = [a for a in agent.actions.values() if not a.motor and a.status(agent.params) == CLOSED]
+    assert sorted(a.name for a in closed) == CLOSED_IN_THE_LINE_WORLD
+    for action in closed:
+        predicting = [d.id for d in agent.model.dbns.values() if d.consequent == action.goal]
+        assert sorted(predicting) == sorted(action.plans)
 
 
 def test_dbns_that_never_become_plans_are_deleted_after_the_deadline():
     params = replace(FAST, dbn_plan_deadline=3000)
     agent = Agent(Line.variables, params, seed=1)
     live(agent, Line(), 12_000)
-    assert agent.deletions["stale"] > 0
-    for dbn in agent.model.dbns.values():
-        assert dbn.id in agent.plans or agent.t - dbn.created_at < 3000
+    assert agent.deletions["stale"] == 3
+    # what is left: two DBNs, both plans (none young enough to be waiting for its chance)
+    kept = [(d.id in agent.plans, agent.t - d.created_at < 3000) for d in agent.model.dbns.values()]
+    assert kept == [(True, False), (True, False)]
 
 
 def _stale_pairs_created_again(**variant):

@@ -92,22 +92,31 @@ def test_a_closed_action_deletes_the_other_dbns_predicting_its_event():
     assert agent.deletions["closed_action"] == 1
 
 
-class _FakeDBN:
-    """Just what Planning.reachable_context reads of a DBN."""
-
-    deterministic_reliability = 0.75
-    min_context_count = 10
-    best_value = DBN.best_value
-
-    def __init__(self, context, table):
-        self.context, self._table = context, table
-
-    def table(self):
-        return dict(self._table)
-
-    def rel(self, value):
-        successes, trials = self._table[value]
-        return (successes + 1) / (trials + 2)
+def _dbn(model, context: tuple[str, ...], table: dict, dbn_id: int = 99) -> DBN:
+    """A real DBN ``⟨context : u → (0, +∞) ⇒ light → 1⟩`` whose CPT holds, per context value,
+    the (successes, trials) of ``table``, recorded as trials."""
+    p = model.params
+    dbn = DBN(
+        dbn_id,
+        U_PLUS,
+        Event("light", 1.0, 1.0),
+        0,
+        len(model.order),
+        8,
+        len(model.learnable),
+        p.landmark_samples,
+        p.deterministic_reliability,
+        p.min_context_count,
+        p.max_context_size,
+    )
+    dbn.context = context
+    values = np.zeros(len(model.order), dtype=np.int64)
+    continuous = np.full(len(model.learnable), np.nan)
+    for value, (successes, trials) in table.items():
+        for i in range(trials):
+            dbn.record(value, values, continuous, i < successes)
+    assert {v: dbn.trials(v) for v in table} == {v: n for v, (_, n) in table.items()}
+    return dbn
 
 
 def test_a_dbn_reliable_only_while_already_moving_is_no_plan_until_that_can_be_done():
@@ -115,13 +124,15 @@ def test_a_dbn_reliable_only_while_already_moving_is_no_plan_until_that_can_be_d
     from qlap.qualitative import DIRECTION_NEGATIVE, DIRECTION_ZERO
 
     agent = Agent(Line.variables, FAST, seed=0)
-    moving_down = _FakeDBN(("x'",), {(DIRECTION_NEGATIVE,): (19, 20), (DIRECTION_ZERO,): (1, 20)})
+    moving_down = _dbn(
+        agent.model, ("x'",), {(DIRECTION_NEGATIVE,): (19, 20), (DIRECTION_ZERO,): (1, 20)}
+    )
     assert not agent.planning.reachable_context(moving_down)  # "x' = −" has no action yet
     agent.actions[X_DOWN] = Action(X_DOWN, motor=False)
     assert agent.planning.reachable_context(moving_down)
-    at_rest = _FakeDBN(("x'",), {(DIRECTION_ZERO,): (19, 20)})
+    at_rest = _dbn(agent.model, ("x'",), {(DIRECTION_ZERO,): (19, 20)})
     assert Agent(Line.variables, FAST, seed=0).planning.reachable_context(at_rest)
-    few = _FakeDBN(("x'",), {(DIRECTION_NEGATIVE,): (8, 9)})
+    few = _dbn(agent.model, ("x'",), {(DIRECTION_NEGATIVE,): (8, 9)})
     assert not agent.planning.reachable_context(few)  # 9 trials: below min_context_count
 
 
@@ -136,7 +147,7 @@ def test_persistent_contexts_need_a_value_that_lasts_or_can_be_brought_about():
         agent.model.add_landmark("x", 2.0, t=0)
         drive(agent.model, _pulses(runs))
         index = agent.model.variables["x"].index_of(2.0, math.inf)
-        while_high = _FakeDBN(("x",), {(index,): (19, 20)})
+        while_high = _dbn(agent.model, ("x",), {(index,): (19, 20)})
         # held 12 < 30 or 35 >= 30 steps (persistent_context_steps)
         assert agent.planning.reachable_context(while_high) is lasting
         shorter = replace(agent.params, persistent_context_steps=10)
@@ -147,7 +158,7 @@ def test_persistent_contexts_need_a_value_that_lasts_or_can_be_brought_about():
         plain.model.add_landmark("x", 2.0, t=0)
         assert plain.planning.reachable_context(while_high)  # the variant off: magnitudes pass
     agent.actions[high] = Action(high, motor=False, attempts=10, success_rate=0.6)
-    briefly = _FakeDBN(("x",), {(index,): (19, 20)})
+    briefly = _dbn(agent.model, ("x",), {(index,): (19, 20)})
     agent.planning.params = replace(agent.params, persistent_context_steps=50)  # none so long...
     assert agent.planning.reachable_context(briefly)  # ...but qa(x, (2, +∞)) is reliably achievable
 
@@ -166,7 +177,7 @@ def test_persistent_contexts_find_plans_whose_best_context_value_does_not_last()
         high = agent.model.variables["x"].index_of(2.0, math.inf)
         low = agent.model.variables["x"].index_of(-math.inf, 2.0)
         # its context grew after it became a plan: best while x is high, rare below
-        agent.model.dbns[99] = _FakeDBN(("x",), {(high,): (19, 20), (low,): (1, 20)})
+        agent.model.dbns[99] = _dbn(agent.model, ("x",), {(high,): (19, 20), (low,): (1, 20)})
         agent.plans[99] = Plan(99, light_on, U_PLUS, ("x",))
         agent.actions[light_on] = Action(light_on, motor=False, plans=[99])
         assert agent.planning.unreachable_plans() == doomed  # x high held 12 < 30 steps, or 35
