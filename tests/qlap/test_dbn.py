@@ -324,3 +324,114 @@ def test_estimate_keeps_its_marginals_current():
     for value in [(0, 0), (2, 9), (9, 1), (9, 9)]:
         assert asked.estimate(value) == fresh.estimate(value)
     assert round(fresh.estimate((9, 9)), 4) == round(reliability(wins.sum(), 400), 4)
+
+
+# --- the CPT's small rules, one literal each ---------------------------------------------------
+
+X_UP = Event("x'", 0.0, math.inf)
+
+
+def _bare_dbn(context=(), max_context_size=2, dbn_id=3) -> DBN:
+    """A DBN over 3 variables of up to 4 values, 2 sample columns, buffer 20."""
+    dbn = DBN(dbn_id, MOTOR_UP, X_UP, 0, 3, 4, 2, 20, 0.75, 10, max_context_size)
+    dbn.context = context
+    return dbn
+
+
+def _record(dbn: DBN, value: tuple, successes: int, trials: int) -> None:
+    values, continuous = np.zeros(3, dtype=np.int64), np.array([0.5, 1.5])
+    for i in range(trials):
+        dbn.record(value, values, continuous, i < successes)
+
+
+def test_an_unseen_context_value_has_no_trials_and_the_prior_rel():
+    dbn = _bare_dbn(("a",))
+    _record(dbn, (1,), 9, 10)
+    assert (dbn.trials((2,)), dbn.rel((2,)), dbn.trials((1,))) == (0, 0.5, 10)
+    assert _bare_dbn(("a",)).estimate((0,)) == 0.5  # no trial anywhere: (0 + 1) / (0 + 2)
+
+
+def test_estimate_takes_a_sub_context_with_exactly_min_context_count_trials():
+    dbn = _bare_dbn(("a", "b"))
+    _record(dbn, (0, 0), 3, 3)  # too few of its own
+    _record(dbn, (0, 1), 1, 7)  # with (0, 0): a = 0 has exactly min_context_count = 10
+    _record(dbn, (1, 1), 20, 20)
+    assert dbn.estimate((0, 0)) == reliability(4, 10)  # a = 0 (b = 0 has only 3)
+    assert dbn.estimate((1, 1)) == reliability(20, 20)  # its own: 20 trials
+    assert dbn.estimate((2, 2)) == reliability(24, 30)  # nothing matches: over all trials
+
+
+def test_a_dbn_names_itself_with_its_context():
+    assert repr(_bare_dbn()) == "DBN#3⟨∅ : u→(0, +∞) ⇒ x'→+⟩"
+    assert repr(_bare_dbn(("x", "light"))) == "DBN#3⟨x, light : u→(0, +∞) ⇒ x'→+⟩"
+
+
+def test_candidate_rows_come_in_the_order_values_are_first_seen():
+    dbn = _bare_dbn(("a",))
+    for value in [(2,), (0,), (2,), (1,)]:
+        _record(dbn, value, 1, 1)
+    assert dbn.row_values() == [(2,), (0,), (1,)]
+
+
+def test_a_full_context_counts_no_candidates_and_a_restart_forgets_them():
+    full = _bare_dbn(("a",), max_context_size=1)
+    _record(full, (0,), 5, 10)
+    assert int(full.candidate_counts().sum()) == 0
+    growing = _bare_dbn(("a",), max_context_size=2)
+    _record(growing, (0,), 5, 10)
+    assert int(growing.candidate_counts()[:, :, :, 0].sum()) == 3 * 10  # trials per variable
+    growing.restart_candidates()
+    assert int(growing.candidate_counts().sum()) == 0
+    assert set(growing.sample_rows.tolist()) == {-1}
+
+
+def test_candidate_rows_grow_past_the_first_four_keeping_their_counts():
+    dbn = _bare_dbn(("a",))
+    for k in range(6):
+        _record(dbn, (k,), 0, k + 1)
+    counts = dbn.candidate_counts()
+    assert counts.shape == (6, 3, 4, 2) and dbn.candidates.shape[0] == 8  # 4, then 2 · 4
+    assert counts[:, 0, 0, 0].tolist() == [1, 2, 3, 4, 5, 6]  # each row's trials, kept
+
+
+def test_the_cpt_recounted_from_the_buffer_under_a_context_or_none():
+    dbn = _bare_dbn(("a",), max_context_size=2)
+    _record(dbn, (0,), 3, 5)
+    _record(dbn, (1,), 1, 3)
+    dbn.set_context_from_buffer((), None)  # back to the empty context: every buffered trial
+    assert (dbn.context, dbn.table()) == ((), {(): (4, 8)})
+    assert dbn.candidates.shape[0] == 4
+    values = np.array([[0], [0], [1], [1], [1], [2], [2], [2]])
+    dbn.set_context_from_buffer(("b",), values)  # the same 8 trials, under b's values now
+    assert dbn.table() == {(0,): (2, 2), (1,): (1, 3), (2,): (1, 3)}
+    assert dbn.brel == 0.0 and int(dbn.candidate_counts().sum()) == 0  # restarted
+    dbn.set_context_from_buffer(("b", "c"), np.zeros((8, 2), dtype=int))  # full: no candidates
+    assert dbn.table() == {(0, 0): (4, 8)} and dbn.candidates.shape[0] == 0
+
+
+def test_resizing_for_a_revealed_variable_keeps_every_count_and_sample():
+    dbn = _bare_dbn(("a",))
+    _record(dbn, (1,), 2, 5)
+    before = dbn.candidate_counts().copy()
+    dbn.resize(3, 4, 2)  # the same sizes: nothing changes
+    assert (dbn.candidates.shape, dbn.sample_values.shape, dbn.samples.shape) == (
+        (4, 3, 4, 2),
+        (20, 3),
+        (20, 2),
+    )
+    dbn.resize(4, 4, 2)  # one more variable
+    dbn.resize(4, 6, 3)  # longer quantity spaces, one more sample column
+    assert (dbn.candidates.shape, dbn.sample_values.shape, dbn.samples.shape) == (
+        (4, 4, 6, 2),
+        (20, 4),
+        (20, 3),
+    )
+    counts = dbn.candidate_counts()
+    assert (counts[:, :3, :4] == before).all() and int(
+        counts[:, 3:].sum() + counts[:, :, 4:].sum()
+    ) == 0
+    assert dbn.sample_values[:5].tolist() == [[0, 0, 0, -1]] * 5  # the new variable: unknown
+    assert dbn.sample_values.dtype == np.int16 and dbn.candidates.dtype == before.dtype
+    samples, labels = dbn.filled_samples()
+    assert samples[:, :2].tolist() == [[0.5, 1.5]] * 5 and np.isnan(samples[:, 2]).all()
+    assert labels.tolist() == [1, 1, 0, 0, 0]

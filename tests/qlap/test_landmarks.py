@@ -85,6 +85,11 @@ def test_success_above_two_gives_a_context_landmark_near_two():
     assert [name for name, _ in change.added] == ["x"]
     assert change.added[0][1] == pytest.approx(2.0, abs=0.1)
     assert change.cuts[0].mechanism == "context"
+    # its evidence: n · gain (bits) · ln 2 nats, from the light's DBN, to predict light→1
+    (cut,) = change.cuts
+    assert cut.score == pytest.approx(206.013341669769)
+    assert cut.detail == "DBN#0⟨∅ : u→(0, +∞) ⇒ light→1⟩ gain 0.991 bits"
+    assert cut.effect == model.events.id(LIGHT_ON)
     assert change.invalidated == {Event("x", -math.inf, math.inf)}
     assert change.variables == {"x"}
 
@@ -100,6 +105,22 @@ def test_crossing_that_predicts_an_event_gives_an_event_landmark():
     # the walls at 0 and 10 turn p around: real distinctions too, one per period at most,
     # each where p passes on its way to the wall, before it turns (§5)
     assert sorted(round(c.value) for c in cuts) == [1, 6, 9]
+    assert [(c.variable, c.detail, c.effect) for c in cuts] == [
+        ("p", "bell→1 up 37 crossings, P 1.000, base 0.062", model.events.id(Event("bell", 1, 1))),
+        (
+            "p",
+            "p'→+ down 47 crossings, P 1.000, base 0.174",
+            model.events.id(Event("p'", 0, math.inf)),
+        ),
+        (
+            "p",
+            "p'→− up 40 crossings, P 1.000, base 0.174",
+            model.events.id(Event("p'", -math.inf, 0)),
+        ),
+    ]
+    assert [c.score for c in cuts] == pytest.approx(
+        [103.02071636127532, 82.15554109569118, 69.91960944314143]
+    )
     assert model.landmark_learning.learn_landmarks(6000).added == []  # every event is explained now
 
 
@@ -238,3 +259,58 @@ def test_the_history_keeps_its_occurrence_table_until_the_next_step():
     assert history.occurrences() is table
     history.append(2, [2.0], [7])
     assert history.occurrences()[7].tolist() == [1, 2]
+
+
+# --- small rules of landmark learning, one literal each ------------------------------------------
+
+
+def test_a_landmark_exactly_the_separation_away_is_far_enough():
+    assert far_enough(1.0, [0.5], 0.5) and not far_enough(0.99, [0.5], 0.5)
+
+
+def test_the_base_rate_counts_the_usable_rows_or_those_marked():
+    from qlap.landmarks import _rate
+
+    soon = np.array([1, 0, 1, 1, 0], dtype=bool)
+    assert _rate(soon, 4, None) == 0.75
+    assert _rate(soon, 4, np.array([True, False, False, True, True])) == 1.0
+    assert _rate(soon, 4, np.zeros(5, dtype=bool)) == 0.0
+
+
+def _stepped(readings: list[float], replaced_at: int | None = None) -> Model:
+    specs = [VariableSpec("u", "motor", -1, 1), VariableSpec("x", "continuous", 0, 4, (), True)]
+    model = Model(specs, Params())
+    for t, x in enumerate(readings, start=1):
+        model.sense(t, {"x": x, **({"replaced": 1.0} if t == replaced_at else {})})
+        model.act(t, {"u": 0.0})
+    return model
+
+
+def test_a_magnitude_s_step_is_the_95th_percentile_of_its_moves():
+    model = _stepped([0.0, 0.1, 0.3, 0.3, 0.6, 0.6])  # moves 0.1, 0.2, 0.3 (and two stills)
+    assert model.landmark_learning.step("x") == pytest.approx(0.29)
+    assert model.landmark_learning.step("u") == 0.0  # a motor: no step
+    assert _stepped([0.0]).landmark_learning.step("x") == 0.0  # no move yet
+    # a new block's jump (a replacement) is no move of the block
+    jumped = _stepped([0.0, 0.1, 3.5, 3.6], replaced_at=3)
+    assert jumped.landmark_learning.step("x") == pytest.approx(0.1)
+
+
+def _light_world(lead: int, cycles: int = 30):
+    """x jumps 0 → 2 ``lead`` steps before the light goes on (0: in the same step), and back."""
+    for _ in range(cycles):
+        for k in range(20):
+            x = 2.0 if 10 - lead <= k < 15 - lead else 0.0
+            yield {"x": x, "light": 1.0 if 10 <= k < 15 else 0.0}, {"u": 0.0}
+
+
+def test_a_landmark_crossed_in_the_effect_s_own_step_is_a_symptom():
+    specs = [*THRESHOLD_SPECS]
+    same = drive(Model(specs, Params()), _light_world(lead=0))
+    before = drive(Model(specs, Params()), _light_world(lead=3))
+    for model, symptom in ((same, True), (before, False)):
+        learning, light_on = model.landmark_learning, model.events.id(LIGHT_ON)
+        assert learning.symptom("x", 1.0, light_on) is symptom
+        assert learning.symptom("x", 1.0, None) is False  # no effect named
+        assert learning.symptom("light", 0.5, light_on) is False  # no magnitude
+    assert same.landmark_learning.symptom("x", 1.0, same.events.id(MOTOR_UP)) is False  # never
