@@ -35,6 +35,8 @@ def test_every_numeric_field_has_a_range_holding_its_default():
         "reachable_contexts_only",
         "persistent_contexts",
         "rest_ends_wait",
+        "own_context_cuts",
+        "rest_after_setup",
         "retire_deleted_pairs",
         "action_choice",
     ]
