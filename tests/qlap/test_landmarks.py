@@ -314,3 +314,32 @@ def test_a_landmark_crossed_in_the_effect_s_own_step_is_a_symptom():
         assert learning.symptom("x", 1.0, None) is False  # no effect named
         assert learning.symptom("light", 0.5, light_on) is False  # no magnitude
     assert same.landmark_learning.symptom("x", 1.0, same.events.id(MOTOR_UP)) is False  # never
+
+
+def jump_world(steps, seed):
+    """``p`` drifts near 1; every 50 steps a new object arrives with ``p`` near 8 (its reading
+    jumps past 6) and the bell rings 2 steps later; 25 steps on it is replaced by one near 1."""
+    rng = np.random.default_rng(seed)
+    p, bell, pending = 1.0, 0.0, {}
+    for t in range(1, steps + 1):
+        replaced = t % 25 == 0
+        if t % 50 == 0:
+            p = float(rng.uniform(7.0, 9.0))
+            pending[t + 2], pending[t + 4] = 1.0, 0.0
+        elif t % 50 == 25:
+            p = float(rng.uniform(0.5, 1.5))
+        else:
+            p = min(10.0, max(0.0, p + float(rng.uniform(-0.05, 0.05))))
+        bell = pending.pop(t, bell)
+        yield {"p": p, "bell": bell, **({"replaced": 1.0} if replaced else {})}, {}
+
+
+def test_a_new_object_s_jump_is_no_crossing_an_event_landmark_learns_from():
+    def bell_cuts(replaceable: bool) -> list[str]:
+        specs = [VariableSpec("p", "continuous", 0, 10, (), replaceable), BELL_SPECS[1]]
+        model = drive(Model(specs, Params()), jump_world(6000, seed=0))
+        cuts = model.landmark_learning.learn_landmarks(6000).cuts
+        return [f"{c.variable}: {c.detail.split(' crossings')[0]}" for c in cuts]
+
+    assert bell_cuts(replaceable=False) == ["p: bell→0 up 122"]  # the jumps taken for crossings
+    assert bell_cuts(replaceable=True) == []  # the same readings: replacements, no crossings
