@@ -105,9 +105,13 @@ def test_view_structure_reload_and_delete_on_finished_runs(server, launch_chromi
         browser = launch_chromium(playwright)
         try:
             page, seen = watch_page(browser, server)
-            page.goto(server + "/")
+            # the newest run is shown first; the 3D view is viser's client for the selected run,
+            # connected before another run is chosen (else its socket may never open)
+            with page.expect_websocket(
+                lambda socket: urlsplit(socket.url).path == f"/viser/{second}", timeout=LONG
+            ):
+                page.goto(server + "/")
             assert page.title() == "QLAP — a developing agent, live"
-            # the newest run is shown first; the 3D view is viser's client for the selected run
             page.wait_for_function(
                 f"document.getElementById('view-frame').getAttribute('src') === '/viser/{second}/'",
                 timeout=LONG,
